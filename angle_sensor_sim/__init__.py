@@ -1,0 +1,1 @@
+"""angle_sensor_sim package."""

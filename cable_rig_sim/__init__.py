@@ -1,0 +1,1 @@
+"""cable_rig_sim package."""

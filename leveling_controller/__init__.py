@@ -1,0 +1,1 @@
+"""leveling_controller package."""
