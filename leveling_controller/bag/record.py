@@ -1,0 +1,316 @@
+"""bag-record: record topics to a rosbag2-style MCAP bag.
+
+`Recorder` is the core and runs in any process: give it a node and an open `BagWriter`,
+call `poll_topics()` now and then (new topics, QoS changes) and spin the node. `main` is
+the command line around it: a graph poll every second, a chunk flush every 0.25 s, a
+progress line, and SIGINT/SIGTERM finalising the bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import signal
+import struct
+import sys
+import time
+from collections.abc import Callable, Collection, Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from . import schema
+from .cli import run_cli
+from .errors import BagError
+from .topic import Topic
+from .writer import COMPRESSIONS, BagWriter
+
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
+
+
+def _stamp_ns(data: bytes) -> int:
+    """The header stamp of a raw CDR message that starts with std_msgs/Header (0 if unset)."""
+    if len(data) < 12:
+        return 0
+    sec, nsec = _STAMP.unpack_from(data, 4) if data[1] & 1 else struct.unpack_from(">iI", data, 4)
+    return max(sec * 1_000_000_000 + nsec, 0)
+
+
+def adapted_qos(offered: Sequence[Any], depth: int) -> Any:
+    """The subscription QoS that receives from every offering publisher (rosbag2's rule).
+
+    Reliable only when every publisher is reliable (a reliable subscription gets nothing from
+    a best-effort publisher); transient-local only when every publisher offers it.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class Recorder:
+    """Records the selected topics of a ROS graph into a `BagWriter`, storing wire bytes.
+
+    Args:
+        node: The node whose subscriptions receive the messages (spun by the caller).
+        writer: An open bag writer; the caller closes it after `destroy()`.
+        topics: Record only these topic names (all topics when empty and no regex).
+        regex: Record only topics this regular expression matches (re.search).
+        exclude: Never record topics this regular expression matches.
+        depth: Subscription queue depth: what can wait while the process is busy.
+    """
+
+    def __init__(
+        self,
+        node: Any,
+        writer: BagWriter,
+        *,
+        topics: Collection[str] = (),
+        regex: str | None = None,
+        exclude: str | None = None,
+        depth: int = 1000,
+    ) -> None:
+        self.node = node
+        self.writer = writer
+        self._names = {t if t.startswith("/") else f"/{t}" for t in topics}
+        self._regex = re.compile(regex) if regex else None
+        self._exclude = re.compile(exclude) if exclude else None
+        self._depth = depth
+        self._subscriptions: dict[str, tuple[Any, Any]] = {}  # topic -> (subscription, qos)
+        self._ignored: set[str] = set()
+
+    def wanted(self, name: str) -> bool:
+        """Whether a topic name is selected."""
+        if self._exclude and self._exclude.search(name):
+            return False
+        if self._names or self._regex:
+            return name in self._names or bool(self._regex and self._regex.search(name))
+        return True
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """Topics subscribed to so far."""
+        return list(self._subscriptions)
+
+    def poll_topics(self) -> list[str]:
+        """Subscribe to selected topics that have publishers now; adapt QoS to new publishers.
+
+        Returns:
+            The topics subscribed (or re-subscribed with a new QoS) in this call.
+        """
+        from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
+        changed = []
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self._ignored or not self.wanted(name) or topic_or_service_is_hidden(name):
+                continue
+            offered = [i.qos_profile for i in self.node.get_publishers_info_by_topic(name)]
+            if not offered:
+                continue  # only subscribers so far: nothing to record, QoS unknown
+            if len(types) != 1:
+                self._ignore(name, f"has several types {types}")
+                continue
+            qos = adapted_qos(offered, self._depth)
+            current = self._subscriptions.get(name)
+            if current is not None and current[1] == qos:
+                continue
+            if current is None and not self._add_topic(name, types[0], offered):
+                continue
+            self._subscribe(name, types[0], qos, current)
+            changed.append(name)
+        return changed
+
+    def _add_topic(self, name: str, type_name: str, offered: list[Any]) -> bool:
+        try:
+            schema.message_class(type_name)
+            topic = Topic(
+                name,
+                type_name,
+                tuple(schema.qos_dict(p) for p in offered),
+                schema.type_hash(type_name),
+            )
+            self.writer.add_topic(topic)
+        except BagError as exc:
+            self._ignore(name, str(exc))
+            return False
+        return True
+
+    def _subscribe(self, name: str, type_name: str, qos: Any, current: Any) -> None:
+        if current is not None:
+            self.node.destroy_subscription(current[0])
+            self.node.get_logger().info(f"{name}: publishers changed, re-subscribed with {qos}")
+        stamped = schema.header_first(type_name)
+        write = self.writer.write
+
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
+            log_ns = info.get("received_timestamp") or time.time_ns()
+            pub_ns = (_stamp_ns(data) if stamped else 0) or info.get("source_timestamp") or log_ns
+            write(name, data, log_ns, pub_ns)
+
+        sub = self.node.create_subscription(
+            schema.message_class(type_name), name, on_message, qos, raw=True
+        )
+        self._subscriptions[name] = (sub, qos)
+
+    def _ignore(self, name: str, why: str) -> None:
+        self._ignored.add(name)
+        self.node.get_logger().warning(f"not recording {name}: {why}")
+
+    def destroy(self) -> None:
+        """Remove all subscriptions (the writer stays open)."""
+        for sub, _ in self._subscriptions.values():
+            self.node.destroy_subscription(sub)
+        self._subscriptions.clear()
+
+
+def progress_line(writer: BagWriter, elapsed_s: float) -> str:
+    """One line: total messages, rate, size, and messages per topic."""
+    counts = writer.counts
+    total = sum(counts.values())
+    per_topic = " ".join(f"{t}:{n}" for t, n in sorted(counts.items()))
+    return (
+        f"{total} msgs ({total / max(elapsed_s, 1e-9):.0f}/s) "
+        f"{writer.size_bytes / 2**20:.2f} MiB {elapsed_s:.0f} s | {per_topic}"
+    )
+
+
+def run(
+    executor: Any,
+    recorder: Recorder,
+    should_stop: Callable[[], bool],
+    *,
+    poll_interval_s: float = 1.0,
+    flush_interval_s: float = 0.25,
+    progress: Callable[[str], None] | None = None,
+    progress_interval_s: float = 1.0,
+) -> None:
+    """Spin until `should_stop()`: poll the graph, flush chunks, report progress."""
+    start = now = time.monotonic()
+    next_poll = next_flush = next_progress = now
+    while not should_stop():
+        executor.spin_once(timeout_sec=min(flush_interval_s, poll_interval_s) / 2)
+        now = time.monotonic()
+        if now >= next_poll:
+            recorder.poll_topics()
+            next_poll = now + poll_interval_s
+        if now >= next_flush:
+            recorder.writer.flush()
+            next_flush = now + flush_interval_s
+        if progress and now >= next_progress:
+            progress(progress_line(recorder.writer, now - start))
+            next_progress = now + progress_interval_s
+
+
+def _size(text: str) -> int:
+    units = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30}
+    match = re.fullmatch(r"(\d+)\s*([KMG]?)i?B?", text.strip(), re.IGNORECASE)
+    if not match:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size like 1000000, 500K or 2G")
+    return int(match[1]) * units[match[2].upper()]
+
+
+def parser() -> argparse.ArgumentParser:
+    """The bag-record command line."""
+    p = argparse.ArgumentParser(
+        prog="bag-record",
+        description="Record ROS 2 topics to a rosbag2-style MCAP bag (DIR/metadata.yaml, "
+        "DIR/DIR_0.mcap). Records all topics unless topics or --regex are given.",
+        epilog="ROS arguments go after --ros-args. ROS_DOMAIN_ID and "
+        "ROS_AUTOMATIC_DISCOVERY_RANGE are taken from the environment.",
+    )
+    p.add_argument("topics", nargs="*", help="topic names to record")
+    p.add_argument("-a", "--all", action="store_true", help="record all topics (the default)")
+    p.add_argument("-e", "--regex", help="record topics matching this regular expression")
+    p.add_argument("-x", "--exclude", help="do not record topics matching this expression")
+    p.add_argument("-o", "--output", type=Path, help="bag directory (default rosbag2_<time>)")
+    p.add_argument("--compression-format", choices=[c for c in COMPRESSIONS if c], default="")
+    p.add_argument("--max-bag-size", type=_size, default=0, help="split at this size (bytes)")
+    p.add_argument("--max-bag-duration", type=float, default=0.0, help="split after seconds")
+    p.add_argument("--qos-depth", type=int, default=1000, help="subscription queue depth")
+    p.add_argument("--poll-interval", type=float, default=1.0, help="graph poll period (s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run bag-record; returns the exit code."""
+    return run_cli("bag-record", lambda: _record(list(sys.argv[1:] if argv is None else argv)))
+
+
+def _record(argv: list[str]) -> int:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    args = parser().parse_args(remove_ros_args(["bag-record", *argv])[1:])
+    if args.all and (args.topics or args.regex):
+        parser().error("--all excludes topic names and --regex")
+    out = args.output or Path(datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+    stop: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.append(signum)
+
+    writer = BagWriter(
+        out,
+        compression=args.compression_format,
+        max_bag_size=args.max_bag_size,
+        max_bag_duration_s=args.max_bag_duration,
+    )
+    writer.open()
+    # Our own handlers: a signal sets a flag, so no exception lands in the middle of a write.
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("bag_recorder")
+    recorder = Recorder(
+        node,
+        writer,
+        topics=args.topics,
+        regex=args.regex,
+        exclude=args.exclude,
+        depth=args.qos_depth,
+    )
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    tty = sys.stderr.isatty()
+    show = None if args.no_progress else _progress_printer(tty)
+    try:
+        run(
+            executor,
+            recorder,
+            lambda: bool(stop),
+            poll_interval_s=args.poll_interval,
+            progress=show,
+            progress_interval_s=1.0 if tty else 10.0,
+        )
+    except KeyboardInterrupt:
+        pass
+    finally:
+        recorder.destroy()
+        writer.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if show:
+        print(file=sys.stderr)
+    print(f"bag-record: wrote {out} ({sum(writer.counts.values())} messages)", file=sys.stderr)
+    return 0
+
+
+def _progress_printer(tty: bool) -> Callable[[str], None]:
+    def show(line: str) -> None:
+        print(("\r\x1b[K" if tty else "") + line, end="" if tty else "\n", file=sys.stderr)
+
+    return show
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,407 @@
+"""rosbag2-style MCAP writing: one chunked file (`McapFile`), a split bag directory (`BagWriter`).
+
+Layout (what rosbag2's MCAP storage writes): profile ``ros2``, one ``ros2msg`` schema per
+type, one ``cdr`` channel per topic with ``offered_qos_profiles`` and ``topic_type_hash``
+metadata, messages in chunks with message indexes, and a summary (schemas, channels,
+statistics, chunk indexes) plus footer on close.
+
+Schemas and channels are written outside chunks the moment they are added, and a chunk is
+written and flushed to the OS once it is ``chunk_bytes`` large or holds ``chunk_interval_s``
+of messages, so a process killed with SIGKILL loses at most the open chunk (bag-recover
+rebuilds the rest).
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    MessageIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+from . import schema
+from .errors import BagError
+from .metadata import FileSummary, write_metadata
+from .topic import Topic
+
+MAGIC = b"\x89MCAP0\r\n"
+PROFILE = "ros2"
+LIBRARY = "leveling_controller.bag"
+COMPRESSIONS = ("", "zstd", "lz4")
+# opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED = _MESSAGE.size - 9
+
+
+def _compressor(name: str) -> Callable[[bytes], bytes]:
+    if name == "zstd":
+        import zstandard
+
+        return zstandard.ZstdCompressor(level=1).compress
+    if name == "lz4":
+        import lz4.frame
+
+        return lz4.frame.compress
+    if name == "":
+        return bytes
+    raise BagError(f"unknown compression {name!r}; use one of zstd, lz4 or none")
+
+
+def topic_channel_metadata(topic: Topic) -> dict[str, str]:
+    """The channel metadata rosbag2 writes for a topic."""
+    return {
+        "offered_qos_profiles": schema.qos_yaml(list(topic.offered_qos)),
+        "topic_type_hash": topic.type_hash,
+    }
+
+
+class McapFile:
+    """One rosbag2-style MCAP file, written in small flushed chunks.
+
+    Args:
+        path: File to create; it must not exist.
+        compression: Chunk compression: ``""``, ``"zstd"`` or ``"lz4"``.
+        chunk_bytes: Uncompressed size at which a chunk is written.
+        chunk_interval_s: Log-time span at which a chunk is written.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        compression: str = "",
+        chunk_bytes: int = 1 << 20,
+        chunk_interval_s: float = 0.5,
+    ) -> None:
+        self.path = path
+        self.compression = compression
+        self._compress = _compressor(compression)
+        self._chunk_bytes = chunk_bytes
+        self._chunk_interval_ns = int(chunk_interval_s * 1e9)
+        self._stream: BinaryIO | None = None
+        self._schemas: dict[str, Schema] = {}
+        self._channels: dict[str, Channel] = {}
+        self._sequence: dict[int, int] = {}
+        self._chunk = bytearray()
+        self._index: dict[int, list[tuple[int, int]]] = {}
+        self._chunk_start = self._chunk_end = 0
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._counts: dict[int, int] = {}
+        self._total = 0
+        self._start_ns = self._end_ns = 0
+
+    def open(self) -> None:
+        """Create the file and write the header.
+
+        Raises:
+            BagError: The file exists already or cannot be created.
+        """
+        try:
+            self._stream = self.path.open("xb")
+        except FileExistsError:
+            raise BagError(f"{self.path} exists already, not overwriting") from None
+        except OSError as exc:
+            raise BagError(f"cannot create {self.path}: {exc.strerror}") from None
+        builder = RecordBuilder()
+        Header(profile=PROFILE, library=LIBRARY).write(builder)
+        self._write(MAGIC + builder.end())
+
+    @property
+    def size_bytes(self) -> int:
+        """Bytes written so far, the open chunk included."""
+        return (self._stream.tell() if self._stream else 0) + len(self._chunk)
+
+    @property
+    def start_ns(self) -> int:
+        """Log time of the first message written (0 before any)."""
+        return self._start_ns
+
+    def add_topic(self, topic: Topic, definition: str) -> int:
+        """Register a topic (and its type's schema, once) and return its channel id."""
+        builder = RecordBuilder()
+        sch = self._schemas.get(topic.type)
+        if sch is None:
+            sch = Schema(
+                id=len(self._schemas) + 1,
+                name=topic.type,
+                encoding="ros2msg",
+                data=definition.encode(),
+            )
+            self._schemas[topic.type] = sch
+            sch.write(builder)
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic.name,
+            message_encoding="cdr",
+            schema_id=sch.id,
+            metadata=topic_channel_metadata(topic),
+        )
+        self._channels[topic.name] = channel
+        self._counts[channel.id] = 0
+        channel.write(builder)
+        self._write(builder.end())
+        return channel.id
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Append one message (raw CDR bytes) to the open chunk."""
+        if not self._index:
+            self._chunk_start = self._chunk_end = log_time_ns
+        seq = self._sequence.get(channel_id, 0) + 1
+        self._sequence[channel_id] = seq
+        self._index.setdefault(channel_id, []).append((log_time_ns, len(self._chunk)))
+        self._chunk += _MESSAGE.pack(
+            Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, seq, log_time_ns,
+            publish_time_ns,
+        )  # fmt: skip
+        self._chunk += data
+        self._chunk_start = min(self._chunk_start, log_time_ns)
+        self._chunk_end = max(self._chunk_end, log_time_ns)
+        if not self._total:
+            self._start_ns = self._end_ns = log_time_ns
+        self._total += 1
+        self._counts[channel_id] += 1
+        self._start_ns = min(self._start_ns, log_time_ns)
+        self._end_ns = max(self._end_ns, log_time_ns)
+        if (
+            len(self._chunk) >= self._chunk_bytes
+            or self._chunk_end - self._chunk_start >= self._chunk_interval_ns
+        ):
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the open chunk and its message indexes, and hand them to the OS."""
+        if not self._index:
+            return
+        records = bytes(self._chunk)
+        data = self._compress(records)
+        builder = RecordBuilder()
+        Chunk(
+            compression=self.compression,
+            data=data,
+            message_start_time=self._chunk_start,
+            message_end_time=self._chunk_end,
+            uncompressed_crc=zlib.crc32(records),
+            uncompressed_size=len(records),
+        ).write(builder)
+        chunk_length = builder.count
+        offsets: dict[int, int] = {}
+        for channel_id, entries in self._index.items():
+            offsets[channel_id] = builder.count
+            MessageIndex(channel_id=channel_id, records=entries).write(builder)
+        start = self._tell()
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                chunk_start_offset=start,
+                chunk_length=chunk_length,
+                message_index_offsets={k: start + v for k, v in offsets.items()},
+                message_index_length=builder.count - chunk_length,
+                compression=self.compression,
+                compressed_size=len(data),
+                uncompressed_size=len(records),
+            )
+        )
+        self._write(builder.end())
+        self._chunk.clear()
+        self._index = {}
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer, and close the file."""
+        if self._stream is None:
+            return
+        self.flush()
+        builder = RecordBuilder()
+        DataEnd(data_section_crc=0).write(builder)
+        self._write(builder.end())
+        summary_start = self._tell()
+        groups: list[SummaryOffset] = []
+
+        def group(opcode: int, records: list) -> None:
+            begin = builder.count
+            for record in records:
+                record.write(builder)
+            groups.append(
+                SummaryOffset(
+                    group_opcode=opcode,
+                    group_start=summary_start + begin,
+                    group_length=builder.count - begin,
+                )
+            )
+
+        group(Opcode.SCHEMA, list(self._schemas.values()))
+        group(Opcode.CHANNEL, list(self._channels.values()))
+        group(Opcode.STATISTICS, [self._statistics()])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        offsets_start = summary_start + builder.count
+        for offset in groups:
+            offset.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offsets_start), crc)
+        Footer(
+            summary_start=summary_start, summary_offset_start=offsets_start, summary_crc=crc
+        ).write(builder)
+        self._write(summary + builder.end() + MAGIC)
+        self._stream.close()
+        self._stream = None
+
+    def _statistics(self) -> Statistics:
+        return Statistics(
+            attachment_count=0,
+            channel_count=len(self._channels),
+            channel_message_counts=dict(self._counts),
+            chunk_count=len(self._chunk_indexes),
+            message_count=self._total,
+            message_end_time=self._end_ns,
+            message_start_time=self._start_ns,
+            metadata_count=0,
+            schema_count=len(self._schemas),
+        )
+
+    def _tell(self) -> int:
+        assert self._stream is not None, f"{self.path} is not open"
+        return self._stream.tell()
+
+    def _write(self, data: bytes) -> None:
+        assert self._stream is not None, f"{self.path} is not open"
+        self._stream.write(data)
+        self._stream.flush()
+
+
+class BagWriter:
+    """A rosbag2 directory: ``DIR/DIR_0.mcap`` (split into ``DIR_1.mcap``, ...) and metadata.yaml.
+
+    Args:
+        path: Bag directory to create; it must not exist or be empty.
+        compression: Chunk compression: ``""``, ``"zstd"`` or ``"lz4"``.
+        max_bag_size: Start a new file once one reaches this many bytes (0: never).
+        max_bag_duration_s: Start a new file once one spans this long (0: never).
+        chunk_interval_s: Longest log-time span of a chunk (bounds the loss on SIGKILL).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        compression: str = "",
+        max_bag_size: int = 0,
+        max_bag_duration_s: float = 0.0,
+        chunk_interval_s: float = 0.5,
+    ) -> None:
+        _compressor(compression)
+        self.path = path
+        self._compression = compression
+        self._max_size = max_bag_size
+        self._max_span_ns = int(max_bag_duration_s * 1e9)
+        self._chunk_interval_s = chunk_interval_s
+        self._topics: dict[str, Topic] = {}
+        self._channel: dict[str, int] = {}
+        self._files: list[FileSummary] = []
+        self._file: McapFile | None = None
+        self.bytes_closed = 0
+
+    def __enter__(self) -> BagWriter:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def open(self) -> None:
+        """Create the directory and its first file.
+
+        Raises:
+            BagError: The directory exists and is not empty, or cannot be created.
+        """
+        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
+            raise BagError(f"{self.path} exists already, not overwriting")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagError(f"cannot create {self.path}: {exc.strerror}") from None
+        self._next_file()
+
+    @property
+    def topics(self) -> list[Topic]:
+        """Topics added so far."""
+        return list(self._topics.values())
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic, over all files."""
+        return {t: sum(f.counts.get(t, 0) for f in self._files) for t in self._topics}
+
+    @property
+    def size_bytes(self) -> int:
+        """Bytes written over all files."""
+        return self.bytes_closed + (self._file.size_bytes if self._file else 0)
+
+    def add_topic(self, topic: Topic) -> None:
+        """Register a topic; its messages can then be written. Re-adding one is a no-op."""
+        if topic.name in self._topics:
+            return
+        definition = schema.message_definition(topic.type)
+        self._topics[topic.name] = topic
+        assert self._file is not None, f"{self.path} is not open"
+        self._channel[topic.name] = self._file.add_topic(topic, definition)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Write one message of an added topic."""
+        file = self._file
+        assert file is not None, f"{self.path} is not open"
+        if self._files[-1].message_count and self._split_due(file, log_time_ns):
+            file = self._next_file()
+        file.write(self._channel[topic], data, log_time_ns, publish_time_ns)
+        self._files[-1].add(topic, log_time_ns)
+
+    def _split_due(self, file: McapFile, log_time_ns: int) -> bool:
+        if self._max_size and file.size_bytes >= self._max_size:
+            return True
+        return bool(self._max_span_ns) and log_time_ns - file.start_ns >= self._max_span_ns
+
+    def flush(self) -> None:
+        """Write the open chunk now (the recorder calls this periodically when traffic is low)."""
+        if self._file:
+            self._file.flush()
+
+    def close(self) -> None:
+        """Finish the current file and write metadata.yaml."""
+        if self._file is None:
+            return
+        self._file.close()
+        self._file = None
+        write_metadata(self.path, self.topics, self._files)
+
+    def _next_file(self) -> McapFile:
+        if self._file is not None:
+            self._file.close()
+            self.bytes_closed += self._file.path.stat().st_size
+        name = f"{self.path.name}_{len(self._files)}.mcap"
+        self._file = McapFile(
+            self.path / name,
+            compression=self._compression,
+            chunk_interval_s=self._chunk_interval_s,
+        )
+        self._file.open()
+        self._files.append(FileSummary(name))
+        for topic in self._topics.values():
+            self._channel[topic.name] = self._file.add_topic(
+                topic, schema.message_definition(topic.type)
+            )
+        return self._file
