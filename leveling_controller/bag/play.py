@@ -1,0 +1,223 @@
+"""bag-play: publish a bag's messages with their original timing, like ``ros2 bag play``.
+
+`Player` is the core: a node, an open `BagReader` and the options; `play()` publishes the
+recorded wire bytes at log time / rate, optionally publishing /clock from the bag's time so
+that use_sim_time nodes follow it, and returns when done (or when told to stop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Callable, Collection, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from . import schema
+from .cli import run_cli
+from .errors import BagError
+from .reader import BagReader
+from .topic import Topic
+
+_SLICE_S = 0.05  # longest uninterrupted sleep: how quickly a stop request is noticed
+
+
+def replay_qos(topic: Topic, depth: int = 100) -> Any:
+    """The publisher QoS for a recorded topic: what its publishers offered when recorded."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    offered = topic.offered_qos
+    reliable = all(q.get("reliability") != "best_effort" for q in offered)
+    latched = bool(offered) and all(q.get("durability") == "transient_local" for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class Player:
+    """Publishes the messages of an open bag with their recorded timing.
+
+    Args:
+        node: Node that owns the publishers.
+        bag: An open bag.
+        rate: Playback speed factor (2.0: twice as fast).
+        topics: Play only these topics (all when None).
+        start_offset_s: Skip this many seconds from the start of the bag.
+        remap: Topic renames, recorded name -> published name.
+        clock_hz: Publish /clock from bag time at this rate (0: no /clock).
+        loop: Start again at the end, until stopped.
+    """
+
+    def __init__(
+        self,
+        node: Any,
+        bag: BagReader,
+        *,
+        rate: float = 1.0,
+        topics: Collection[str] | None = None,
+        start_offset_s: float = 0.0,
+        remap: Mapping[str, str] | None = None,
+        clock_hz: float = 0.0,
+        loop: bool = False,
+    ) -> None:
+        if rate <= 0:
+            raise BagError(f"rate must be positive, got {rate}")
+        if unknown := set(topics or ()) - set(bag.topics):
+            raise BagError(f"{bag.path} has no topic {', '.join(sorted(unknown))}")
+        self.node = node
+        self.bag = bag
+        self.rate = rate
+        self.topics = sorted(topics) if topics is not None else sorted(bag.topics)
+        self.start_ns = bag.start_ns + int(start_offset_s * 1e9)
+        self.clock_period_ns = int(1e9 / clock_hz) if clock_hz > 0 else 0
+        self.loop = loop
+        remap = remap or {}
+        self._publishers = {
+            name: node.create_publisher(
+                schema.message_class(bag.topics[name].type),
+                remap.get(name, name),
+                replay_qos(bag.topics[name]),
+            )
+            for name in self.topics
+        }
+        self._clock = None
+        if self.clock_period_ns:
+            from rclpy.qos import QoSProfile
+            from rosgraph_msgs.msg import Clock
+
+            self._clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+        self.published = 0
+
+    def play(self, should_stop: Callable[[], bool] = lambda: False) -> int:
+        """Publish until the bag ends (or forever with loop) or `should_stop()`.
+
+        Returns:
+            Messages published.
+        """
+        while True:
+            finished = self._play_once(should_stop)
+            if not (self.loop and finished) or should_stop():
+                return self.published
+
+    def wait_for_subscribers(self, timeout_s: float, should_stop: Callable[[], bool]) -> None:
+        """Wait until every topic has a subscriber (or timeout), so early messages arrive."""
+        deadline = time.monotonic() + timeout_s
+        publishers = list(self._publishers.values())
+        while time.monotonic() < deadline and not should_stop():
+            if all(p.get_subscription_count() for p in publishers):
+                return
+            time.sleep(_SLICE_S)
+
+    def _play_once(self, should_stop: Callable[[], bool]) -> bool:
+        wall0 = time.monotonic_ns()
+        next_clock = wall0
+        for m in self.bag.messages(self.topics, start_ns=self.start_ns):
+            due = wall0 + int((m.log_time_ns - self.start_ns) / self.rate)
+            while True:
+                now = time.monotonic_ns()
+                if self._clock is not None and now >= next_clock:
+                    self._publish_clock(self.start_ns + int((now - wall0) * self.rate))
+                    next_clock = now + self.clock_period_ns
+                if should_stop():
+                    return False
+                if now >= due:
+                    break
+                wake = min(due, next_clock) if self._clock is not None else due
+                time.sleep(min((wake - now) / 1e9, _SLICE_S))
+            self._publishers[m.topic].publish(m.data)
+            self.published += 1
+        return True
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
+        assert self._clock is not None
+        self._clock.publish(msg)
+
+
+def _remap(text: str) -> tuple[str, str]:
+    old, sep, new = text.partition(":=")
+    if not (sep and old and new):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a remap like /old:=/new")
+    return old, new
+
+
+def parser() -> argparse.ArgumentParser:
+    """The bag-play command line."""
+    p = argparse.ArgumentParser(
+        prog="bag-play",
+        description="Publish a bag's messages with their recorded timing, like ros2 bag play.",
+        epilog="ROS arguments go after --ros-args. ROS_DOMAIN_ID and "
+        "ROS_AUTOMATIC_DISCOVERY_RANGE are taken from the environment.",
+    )
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    p.add_argument("-r", "--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("-l", "--loop", action="store_true", help="play again and again")
+    p.add_argument("--topics", nargs="+", help="play only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, help="skip seconds from the start")
+    p.add_argument("--remap", type=_remap, nargs="+", default=[], help="rename: /old:=/new")
+    p.add_argument(
+        "--clock",
+        type=float,
+        nargs="?",
+        const=100.0,
+        default=0.0,
+        metavar="HZ",
+        help="publish /clock from bag time (default 100 Hz when given)",
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="wait up to S seconds for discovery before the first message (default 1)",
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run bag-play; returns the exit code."""
+    return run_cli("bag-play", lambda: _play(list(sys.argv[1:] if argv is None else argv)))
+
+
+def _play(argv: list[str]) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    args = parser().parse_args(remove_ros_args(["bag-play", *argv])[1:])
+    stop: list[int] = []
+    with BagReader(args.bag) as bag:
+        signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum))
+        signal.signal(signal.SIGTERM, lambda signum, _frame: stop.append(signum))
+        rclpy.init(args=["bag-play", *argv], signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("bag_player")
+        try:
+            player = Player(
+                node,
+                bag,
+                rate=args.rate,
+                topics=args.topics,
+                start_offset_s=args.start_offset,
+                remap=dict(args.remap),
+                clock_hz=args.clock,
+                loop=args.loop,
+            )
+            player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop))
+            count = player.play(lambda: bool(stop))
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    print(f"bag-play: published {count} messages from {args.bag}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
