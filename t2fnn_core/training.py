@@ -1,0 +1,252 @@
+"""Learning the consequent interval weights: ILSE (eqs 15-17) and batch least squares.
+
+The output of every interval end is linear in the weights once the switch points are known
+(eq 11): u_z = q_z . w_z with w_z = [w_lower; w_upper] and q_z = [g~, h~] / 2. ILSE is
+recursive least squares over the samples, with the switch points (and so q) taken from the
+current weights at each step, one covariance per output.
+
+Two choices the paper leaves open, and what we do:
+
+* Forgetting. Eq 16 as printed has no 1/lambda, which would make lambda a mere gain factor;
+  we use the standard RLS with exponential forgetting that the cited ILSE (Nelles, Jang)
+  means: P <- (P - gamma P q q' P) / lambda.
+* Covariance wind-up. With lambda = 0.9, directions that a sample does not excite (rules that
+  barely fire) are divided by lambda at every step and P grows without bound (by 0.9^-492 over
+  the paper's data set), after which one sample can throw those weights anywhere. We bound the
+  covariance: whenever a diagonal entry exceeds ``p_max`` (default P0), its row and column are
+  scaled down, P <- S P S with S diagonal, which keeps P symmetric positive definite. Excited
+  directions are unaffected; unexcited ones stay at the prior's uncertainty.
+* Interval validity. Least squares does not know that w_lower <= w_upper. After each pass
+  every pair with w_lower > w_upper is replaced by its Euclidean projection onto the valid set,
+  the midpoint for both ends: the nearest valid interval, which keeps the crisp output of a
+  rule (the midpoint) and collapses only the uncertainty the data could not support.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .network import IT2FNN, as_input_batch
+from .type_reduction import prefix_candidates, signed_ends
+
+
+@dataclass(frozen=True, eq=False)
+class IlseResult:
+    """A trained model and its training history."""
+
+    model: IT2FNN
+    rmse_history: np.ndarray  # RMSE = sqrt(E / N) over the whole data set (eqs 12-14)
+    rmse_samples: np.ndarray  # samples processed when each RMSE was taken (0 = initial weights)
+    weight_history_lower: np.ndarray  # (steps + 1, M, n_outputs): after each sample
+    weight_history_upper: np.ndarray
+    covariance_max_diag: np.ndarray  # (steps, n_outputs): the largest diagonal of each P
+    repaired_intervals: int  # (rule, output) pairs projected to lower == upper
+
+
+def regressors(model: IT2FNN, theta_deg: object, switch_from: IT2FNN | None = None) -> np.ndarray:
+    """q_z for every sample and output, (N, n_outputs, 2M), with the switch points of
+    ``switch_from``'s weights (default: the model's own)."""
+    theta, _ = as_input_batch(theta_deg, len(model.inputs))
+    firing = model.rules.firing(theta, model._sigmas, model._coef)  # (2, M, N)
+    high = (switch_from or model).kernel.switch_sets(firing)  # (N, E, M)
+    return _q(firing[0].T, firing[1].T, high, model.n_outputs)
+
+
+def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: int) -> np.ndarray:
+    """Normalised firings [g~, h~] / 2, (N, n_outputs, 2M), from firings (N, M) and which rules
+    fire high at each end (N, E, M)."""
+    spread = (f_upper - f_lower)[:, None, :]
+    firing = f_lower[:, None, :] + spread * high  # g for left ends, h for right ends
+    firing = firing / firing.sum(axis=2, keepdims=True)
+    return 0.5 * np.concatenate([firing[:, :n_outputs], firing[:, n_outputs:]], axis=2)
+
+
+def _switch_high(f_lower: np.ndarray, f_upper: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Rules firing high at each end's optimum (E, M), for one sample (M,) and signed ``ends``.
+
+    The same candidates as the prediction kernel; the weights change at every ILSE step, so
+    the orders are taken afresh here.
+    """
+    orders = np.argsort(ends, axis=1, kind="stable")
+    values = prefix_candidates(f_lower[:, None], (f_upper - f_lower)[:, None], ends, orders)
+    best = values[:, :, 0].argmin(axis=0)  # (E,)
+    ranks = np.argsort(orders, axis=1)
+    return ranks <= best[:, None]
+
+
+def train_ilse(
+    model: IT2FNN,
+    theta_deg: object,
+    u_mm: object,
+    *,
+    forgetting: float = 0.9,
+    p0: float = 100.0,
+    passes: int = 1,
+    initial_weights: str = "zero",
+    p_max: float | None = None,
+    fixed_switch_points: bool = False,
+    rmse_every: int | None = None,
+    repair_intervals: bool = True,
+) -> IlseResult:
+    """Train the consequent interval weights of ``model`` by ILSE on (theta, u) pairs.
+
+    Args:
+        model: antecedents (and, with ``initial_weights="model"``, starting weights).
+        theta_deg: (N, n_inputs) inputs in degrees; u_mm: (N, n_outputs) targets in mm.
+        forgetting: lambda in (0, 1]; the paper uses 0.9.
+        p0: P^0 = p0 * I, the prior's variance (the paper: 100).
+        passes: passes over the data in order.
+        initial_weights: "zero" (w^0 = 0 as in the paper) or "model" (continue from it).
+        p_max: bound on the covariance diagonal against wind-up (default p0; inf disables).
+        fixed_switch_points: hold the switch points at those of the initial weights (then ILSE
+            with lambda = 1 is exactly the regularised batch least-squares solution).
+        rmse_every: also take the data-set RMSE every this many samples (default: per pass).
+        repair_intervals: project lower > upper pairs to their midpoint after each pass.
+
+    Raises:
+        ValueError: on shapes, non-finite data or parameters out of range.
+    """
+    theta, _ = as_input_batch(theta_deg, len(model.inputs))
+    u = np.asarray(u_mm, dtype=float).reshape(-1, model.n_outputs)
+    n_samples = theta.shape[0]
+    if u.shape[0] != n_samples or n_samples == 0:
+        raise ValueError(
+            f"need as many u_mm rows as theta_deg rows (>0), got {u.shape[0]}, {n_samples}"
+        )
+    if not np.isfinite(u).all():
+        raise ValueError("u_mm has non-finite values")
+    if not 0.0 < forgetting <= 1.0:
+        raise ValueError(f"forgetting must be in (0, 1], got {forgetting}")
+    if not p0 > 0.0 or passes < 1:
+        raise ValueError("need p0 > 0 and passes >= 1")
+    if initial_weights not in ("zero", "model"):
+        raise ValueError("initial_weights must be 'zero' or 'model'")
+    p_max = p0 if p_max is None else p_max
+    n_out, n_rules = model.n_outputs, model.n_rules
+    size = 2 * n_rules
+
+    if initial_weights == "zero":
+        w = np.zeros((n_out, size))
+    else:
+        w = np.concatenate([model.weights_lower.T, model.weights_upper.T], axis=1)
+    start = model.with_weights(w[:, :n_rules].T, w[:, n_rules:].T)
+    f_lower, f_upper = model.firing_interval(theta)  # (N, M)
+    fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
+    cov = np.repeat(np.eye(size)[None] * p0, n_out, axis=0)  # (n_out, 2M, 2M)
+    steps = passes * n_samples
+    history = np.empty((steps + 1, n_out, size))
+    history[0] = w
+    max_diag = np.empty((steps, n_out))
+    every = rmse_every or n_samples
+    rmse, rmse_at = [_rmse(start, theta, u)], [0]
+    repaired = 0
+    step = 0
+    for _ in range(passes):
+        for i in range(n_samples):
+            if fixed_q is not None:
+                q = fixed_q[i]
+            else:
+                ends = signed_ends(w[:, :n_rules].T, w[:, n_rules:].T)
+                high = _switch_high(f_lower[i], f_upper[i], ends)
+                q = _q(f_lower[i : i + 1], f_upper[i : i + 1], high[None], n_out)[0]
+            pq = np.einsum("oij,oj->oi", cov, q)
+            gain = 1.0 / (forgetting + np.einsum("oi,oi->o", q, pq))
+            error = u[i] - np.einsum("oi,oi->o", q, w)
+            w += (gain * error)[:, None] * pq
+            cov -= gain[:, None, None] * pq[:, :, None] * pq[:, None, :]
+            if forgetting < 1.0:
+                cov /= forgetting
+                diag = np.diagonal(cov, axis1=1, axis2=2)
+                if diag.max() > p_max:
+                    scale = np.sqrt(np.minimum(1.0, p_max / diag))
+                    cov *= scale[:, :, None] * scale[:, None, :]
+            max_diag[step] = np.diagonal(cov, axis1=1, axis2=2).max(axis=1)
+            step += 1
+            history[step] = w
+            if step % every == 0 and step % n_samples != 0:
+                rmse.append(_rmse(_model_of(model, w), theta, u))
+                rmse_at.append(step)
+        if repair_intervals:
+            lower, upper = w[:, :n_rules], w[:, n_rules:]
+            crossed = lower > upper
+            repaired += int(crossed.sum())
+            mid = 0.5 * (lower + upper)
+            lower[crossed] = mid[crossed]
+            upper[crossed] = mid[crossed]
+            history[step] = w
+        rmse.append(_rmse(_model_of(model, w), theta, u))
+        rmse_at.append(step)
+    trained = _model_of(model, w).with_weights(
+        w[:, :n_rules].T,
+        w[:, n_rules:].T,
+        training={
+            "method": "ilse",
+            "forgetting": forgetting,
+            "p0": p0,
+            "passes": passes,
+            "samples": n_samples,
+            "rmse_mm": rmse[-1],
+            "repaired_intervals": repaired,
+        },
+    )
+    return IlseResult(
+        trained,
+        np.array(rmse),
+        np.array(rmse_at),
+        history[:, :, :n_rules].transpose(0, 2, 1),
+        history[:, :, n_rules:].transpose(0, 2, 1),
+        max_diag,
+        repaired,
+    )
+
+
+def solve_batch_ls(
+    model: IT2FNN,
+    theta_deg: object,
+    u_mm: object,
+    *,
+    p0: float | None = 100.0,
+    switch_from: IT2FNN | None = None,
+    iterations: int = 1,
+) -> IT2FNN:
+    """Batch least squares for the consequents, for comparison with ILSE.
+
+    Minimises sum ||u - Q w||^2 + ||w||^2 / p0 (the ILSE prior w^0 = 0, P^0 = p0 I; p0=None
+    for plain least squares) with the switch points of ``switch_from`` (default ``model``).
+    With ``iterations`` > 1 the switch points are re-taken from the solution and the problem
+    solved again, until they stop changing. Intervals are returned as solved (not repaired).
+    """
+    theta, _ = as_input_batch(theta_deg, len(model.inputs))
+    u = np.asarray(u_mm, dtype=float).reshape(-1, model.n_outputs)
+    current = switch_from or model
+    n_rules = model.n_rules
+    for _ in range(iterations):
+        q = regressors(model, theta, switch_from=current)  # (N, n_out, 2M)
+        solution = np.empty((model.n_outputs, 2 * n_rules))
+        for z in range(model.n_outputs):
+            a = q[:, z, :]
+            normal = a.T @ a
+            if p0 is not None:
+                normal += np.eye(2 * n_rules) / p0
+            solution[z] = np.linalg.lstsq(normal, a.T @ u[:, z], rcond=None)[0]
+        new = model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
+        firing = model.rules.firing(theta, model._sigmas, model._coef)
+        converged = np.array_equal(
+            new.kernel.switch_sets(firing), current.kernel.switch_sets(firing)
+        )
+        current = new
+        if converged:
+            break
+    return current
+
+
+def _model_of(model: IT2FNN, w: np.ndarray) -> IT2FNN:
+    n_rules = model.n_rules
+    return model.with_weights(w[:, :n_rules].T.copy(), w[:, n_rules:].T.copy())
+
+
+def _rmse(model: IT2FNN, theta: np.ndarray, u: np.ndarray) -> float:
+    """sqrt((E_x + E_y) / N), eqs 12-14."""
+    return float(np.sqrt(np.sum((u - model.predict(theta)) ** 2) / theta.shape[0]))
