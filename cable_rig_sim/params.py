@@ -1,0 +1,133 @@
+"""Parameters of the simulated rig: every number of rig-physics.md, with its unit in its name."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+# Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
+Weight = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Geometry, payload, hoist, damping, actuators and integration step of the rig.
+
+    Body frame: origin at the centre of the top surface, x along the long side, z up.
+    See docs/rig.md for the meaning and the source of each default.
+    """
+
+    # Mechanism geometry (rig-physics.md "Mechanism").
+    half_length_m: float = 0.5
+    half_width_m: float = 0.3
+    leg_rest_length_m: float = 1.0
+    leg_stiffness_n_per_m: float = 2e5
+    # Payload: its own mass, centre of gravity and radii of gyration about that centre.
+    payload_mass_kg: float = 50.0
+    cog_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.2)
+    added_weights: tuple[Weight, ...] = ()
+    initial_tilt_deg: tuple[float, float] | None = None
+    # About body x and y through the payload's CoG; 0.34 m puts the rocking mode at 1.8 Hz.
+    payload_gyration_radius_m: tuple[float, float] = (0.34, 0.34)
+    slider_mass_kg: float = 0.0
+    # Hoist rope from the fixed trolley to the hook.
+    rope_length_m: float = 2.0
+    gravity_m_s2: float = 9.81
+    # Modal damping ratios (air drag, rope and joint friction: a few percent).
+    sway_damping_ratio: float = 0.02
+    rocking_damping_ratio: float = 0.03
+    # Linear motion units.
+    unit_stroke_m: float = 0.15
+    unit_speed_limit_mps: float = 0.01
+    unit_accel_limit_mps2: float = 0.1
+    # Numerics: the body is integrated exactly (matrix exponential), so the step only
+    # samples the actuator profile; 5 ms is 110 steps per rocking period.
+    physics_dt_s: float = 0.005
+    statics_grid_step_m: float = 0.005
+    # Optional random horizontal force on the payload (gusts), white per physics step.
+    wind_force_std_n: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_finite(f.name, getattr(self, f.name))
+        _positive(self, "half_length_m", "half_width_m", "leg_rest_length_m")
+        _positive(self, "leg_stiffness_n_per_m", "payload_mass_kg", "rope_length_m")
+        _positive(self, "gravity_m_s2", "unit_stroke_m", "unit_speed_limit_mps")
+        _positive(self, "unit_accel_limit_mps2", "physics_dt_s", "statics_grid_step_m")
+        _non_negative(self, "slider_mass_kg", "wind_force_std_n")
+        for name in ("sway_damping_ratio", "rocking_damping_ratio"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
+        if len(self.cog_offset_m) != 3:
+            raise ValueError(f"cog_offset_m must have 3 values (x, y, z), got {self.cog_offset_m}")
+        if len(self.payload_gyration_radius_m) != 2 or min(self.payload_gyration_radius_m) <= 0:
+            raise ValueError(
+                "payload_gyration_radius_m must be 2 positive values (about x, y), "
+                f"got {self.payload_gyration_radius_m}"
+            )
+        for i, w in enumerate(self.added_weights):
+            if len(w) != 4 or w[0] <= 0.0:
+                raise ValueError(
+                    f"added_weights[{i}] must be (mass_kg > 0, x_m, y_m, z_m), got {w}"
+                )
+        if self.initial_tilt_deg is not None and (
+            len(self.initial_tilt_deg) != 2 or max(abs(t) for t in self.initial_tilt_deg) > 20.0
+        ):
+            raise ValueError(
+                f"initial_tilt_deg must be None or 2 angles within +-20 deg, "
+                f"got {self.initial_tilt_deg}"
+            )
+        apex_m = self.apex_height_m
+        if not math.isfinite(apex_m) or apex_m < 0.1:
+            raise ValueError(
+                f"leg_rest_length_m ({self.leg_rest_length_m}) must exceed the half-diagonal "
+                f"({self.half_diagonal_m:.3f} m) by enough to put the hook 0.1 m above the table"
+            )
+        if self.unit_stroke_m >= 0.5 * self.leg_rest_length_m:
+            raise ValueError(
+                f"unit_stroke_m ({self.unit_stroke_m}) must be below half of leg_rest_length_m"
+            )
+        if self.cog_offset_m[2] >= apex_m - 0.05:
+            raise ValueError(
+                f"cog_offset_m z ({self.cog_offset_m[2]}) must lie below the hook "
+                f"({apex_m:.3f} m above the table) by at least 0.05 m"
+            )
+        if self.physics_dt_s > 0.05:
+            raise ValueError(f"physics_dt_s must be at most 0.05 s, got {self.physics_dt_s}")
+
+    @property
+    def half_diagonal_m(self) -> float:
+        """Half-diagonal d of the worktable."""
+        return math.hypot(self.half_length_m, self.half_width_m)
+
+    @property
+    def apex_height_m(self) -> float:
+        """Height of the hook above the table with both units at 0 and rigid legs."""
+        s = self.leg_rest_length_m**2 - self.half_diagonal_m**2
+        return math.sqrt(s) if s > 0 else math.nan
+
+
+def _check_finite(name: str, value: object) -> None:
+    flat: list[object] = []
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, tuple | list):
+            stack.extend(v)
+        elif v is not None:
+            flat.append(v)
+    for v in flat:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"{name} must hold finite numbers, got {value!r}")
+
+
+def _positive(p: RigParams, *names: str) -> None:
+    for name in names:
+        if getattr(p, name) <= 0.0:
+            raise ValueError(f"{name} must be > 0, got {getattr(p, name)}")
+
+
+def _non_negative(p: RigParams, *names: str) -> None:
+    for name in names:
+        if getattr(p, name) < 0.0:
+            raise ValueError(f"{name} must be >= 0, got {getattr(p, name)}")
