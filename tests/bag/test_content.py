@@ -97,14 +97,17 @@ def test_rosbags_reads_identical_content(recorded: tuple[Path, list[dict]], targ
 
 
 def test_mcap_ros2_decodes_identical_content(recorded: tuple[Path, list[dict]]) -> None:
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     bag, sent = recorded
     got: dict[str, list] = {}
-    for m in read_ros2_messages(str(bag / "run_0.mcap")):
-        got.setdefault(m.channel.topic, []).append(plain(m.ros_msg))
-        assert m.schema.encoding == "ros2msg"
-        assert m.schema.data.decode() == schema.message_definition(m.schema.name)
+    with (bag / "run_0.mcap").open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for sch, channel, _, decoded in reader.iter_decoded_messages():
+            got.setdefault(channel.topic, []).append(plain(decoded))
+            assert sch is not None and sch.encoding == "ros2msg"
+            assert sch.data.decode() == schema.message_definition(sch.name)
     for topic in sent[0]:
         assert got[topic] == [plain(s[topic]) for s in sent], topic
 
