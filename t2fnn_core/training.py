@@ -15,7 +15,11 @@ Two choices the paper leaves open, and what we do:
   the paper's data set), after which one sample can throw those weights anywhere. We bound the
   covariance: whenever a diagonal entry exceeds ``p_max`` (default P0), its row and column are
   scaled down, P <- S P S with S diagonal, which keeps P symmetric positive definite. Excited
-  directions are unaffected; unexcited ones stay at the prior's uncertainty.
+  directions are unaffected; unexcited ones stay at the prior's uncertainty. Forgetting also
+  amplifies rounding: when well-excited directions make P nearly singular, P - gamma P q q' P
+  can lose definiteness, and 1/lambda then grows the negative part. A non-positive diagonal
+  entry flags that (cheaply); P is then replaced by its nearest matrix with eigenvalues in
+  [p_max 1e-12, p_max], and the repair is counted.
 * Interval validity. Least squares does not know that w_lower <= w_upper. After each pass
   every pair with w_lower > w_upper is replaced by its Euclidean projection onto the valid set,
   the midpoint for both ends: the nearest valid interval, which keeps the crisp output of a
@@ -43,6 +47,7 @@ class IlseResult:
     weight_history_upper: np.ndarray
     covariance_max_diag: np.ndarray  # (steps, n_outputs): the largest diagonal of each P
     repaired_intervals: int  # (rule, output) pairs projected to lower == upper
+    covariance_repairs: int  # steps at which P had lost definiteness to rounding and was mended
 
 
 def regressors(model: IT2FNN, theta_deg: object, switch_from: IT2FNN | None = None) -> np.ndarray:
@@ -142,6 +147,7 @@ def train_ilse(
     every = rmse_every or n_samples
     rmse, rmse_at = [_rmse(start, theta, u)], [0]
     repaired = 0
+    repairs = 0
     step = 0
     for _ in range(passes):
         for i in range(n_samples):
@@ -159,7 +165,10 @@ def train_ilse(
             if forgetting < 1.0:
                 cov /= forgetting
                 diag = np.diagonal(cov, axis1=1, axis2=2)
-                if diag.max() > p_max:
+                if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
+                    cov = _nearest_definite(cov, p_max)
+                    repairs += 1
+                elif diag.max() > p_max:
                     scale = np.sqrt(np.minimum(1.0, p_max / diag))
                     cov *= scale[:, :, None] * scale[:, None, :]
             max_diag[step] = np.diagonal(cov, axis1=1, axis2=2).max(axis=1)
@@ -199,6 +208,7 @@ def train_ilse(
         history[:, :, n_rules:].transpose(0, 2, 1),
         max_diag,
         repaired,
+        repairs,
     )
 
 
@@ -209,37 +219,34 @@ def solve_batch_ls(
     *,
     p0: float | None = 100.0,
     switch_from: IT2FNN | None = None,
-    iterations: int = 1,
 ) -> IT2FNN:
     """Batch least squares for the consequents, for comparison with ILSE.
 
     Minimises sum ||u - Q w||^2 + ||w||^2 / p0 (the ILSE prior w^0 = 0, P^0 = p0 I; p0=None
-    for plain least squares) with the switch points of ``switch_from`` (default ``model``).
-    With ``iterations`` > 1 the switch points are re-taken from the solution and the problem
-    solved again, until they stop changing. Intervals are returned as solved (not repaired).
+    for plain least squares) with the switch points, and so Q, of ``switch_from``'s weights
+    (default ``model``). Re-taking the switch points from the solution and solving again does
+    not converge in general (the order of the weights keeps changing), so this is one solve.
+    Intervals are returned as solved (not repaired).
     """
     theta, _ = as_input_batch(theta_deg, len(model.inputs))
     u = np.asarray(u_mm, dtype=float).reshape(-1, model.n_outputs)
-    current = switch_from or model
+    q = regressors(model, theta, switch_from=switch_from)  # (N, n_out, 2M)
     n_rules = model.n_rules
-    for _ in range(iterations):
-        q = regressors(model, theta, switch_from=current)  # (N, n_out, 2M)
-        solution = np.empty((model.n_outputs, 2 * n_rules))
-        for z in range(model.n_outputs):
-            a = q[:, z, :]
-            normal = a.T @ a
-            if p0 is not None:
-                normal += np.eye(2 * n_rules) / p0
-            solution[z] = np.linalg.lstsq(normal, a.T @ u[:, z], rcond=None)[0]
-        new = model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
-        firing = model.rules.firing(theta, model._sigmas, model._coef)
-        converged = np.array_equal(
-            new.kernel.switch_sets(firing), current.kernel.switch_sets(firing)
-        )
-        current = new
-        if converged:
-            break
-    return current
+    solution = np.empty((model.n_outputs, 2 * n_rules))
+    for z in range(model.n_outputs):
+        a = q[:, z, :]
+        normal = a.T @ a
+        if p0 is not None:
+            normal += np.eye(2 * n_rules) / p0
+        solution[z] = np.linalg.lstsq(normal, a.T @ u[:, z], rcond=None)[0]
+    return model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
+
+
+def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
+    """Covariances (n, d, d) with eigenvalues clipped into [p_max * 1e-12, p_max]."""
+    values, vectors = np.linalg.eigh(0.5 * (cov + cov.transpose(0, 2, 1)))
+    values = np.clip(values, p_max * 1e-12, p_max)
+    return np.einsum("nij,nj,nkj->nik", vectors, values, vectors)
 
 
 def _model_of(model: IT2FNN, w: np.ndarray) -> IT2FNN:

@@ -1,0 +1,125 @@
+"""ILSE training (eqs 15-17) and batch least squares."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from t2fnn_core import IT2FNN, paper_model, solve_batch_ls, train_ilse
+
+K_MM_PER_DEG = 10.0
+
+
+def crossed_inverse(theta_deg: np.ndarray) -> np.ndarray:
+    """A known inverse map of the rig's shape: u_x = -K theta_y, u_y = -K theta_x, mm."""
+    return -K_MM_PER_DEG * theta_deg[:, ::-1]
+
+
+def noisy_data(n: int = 492, noise_mm: float = 1.0, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    theta = rng.uniform(-6, 6, (n, 2))
+    return theta, crossed_inverse(theta) + rng.normal(0, noise_mm, (n, 2))
+
+
+def zero_weights(model: IT2FNN) -> IT2FNN:
+    zeros = np.zeros_like(model.weights_lower)
+    return model.with_weights(zeros, zeros)
+
+
+def test_ilse_with_lambda_one_and_fixed_switch_points_is_regularised_batch_ls() -> None:
+    model = paper_model()
+    theta, u = noisy_data(200)
+    ilse = train_ilse(
+        model, theta, u, forgetting=1.0, p0=100.0, fixed_switch_points=True, repair_intervals=False
+    ).model
+    batch = solve_batch_ls(model, theta, u, p0=100.0, switch_from=zero_weights(model))
+    np.testing.assert_allclose(ilse.weights_lower, batch.weights_lower, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(ilse.weights_upper, batch.weights_upper, rtol=0, atol=1e-8)
+    # and the regularisation matters: plain least squares is a different solution
+    plain = solve_batch_ls(model, theta, u, p0=None, switch_from=zero_weights(model))
+    assert np.abs(plain.weights_lower - batch.weights_lower).max() > 1e-6
+
+
+def test_ilse_recovers_a_known_inverse_map_from_noisy_data() -> None:
+    theta, u = noisy_data(492, noise_mm=1.0)
+    result = train_ilse(paper_model(), theta, u, forgetting=0.9, p0=100.0)
+    grid = np.stack(np.meshgrid(np.linspace(-5, 5, 21), np.linspace(-5, 5, 21)), -1).reshape(-1, 2)
+    error = result.model.predict(grid) - crossed_inverse(grid)
+    rmse = np.sqrt(np.mean(np.sum(error**2, axis=1)))
+    assert rmse < 3.0  # mm, against +-50 mm of output range and 1 mm of noise
+    assert result.rmse_history[0] > 40.0  # w0 = 0 predicts nothing
+    assert result.rmse_history[-1] < 2.5
+    # more forgetting-free passes fit at least as well
+    steady = train_ilse(paper_model(), theta, u, forgetting=1.0, passes=2)
+    assert steady.rmse_history[-1] <= result.rmse_history[-1] + 0.5
+
+
+def test_trained_intervals_are_valid_and_repairs_are_midpoints() -> None:
+    theta, u = noisy_data(492, noise_mm=3.0, seed=4)
+    raw = train_ilse(paper_model(), theta, u, repair_intervals=False)
+    fixed = train_ilse(paper_model(), theta, u)
+    crossed = raw.model.weights_lower > raw.model.weights_upper
+    assert crossed.any(), "this data set should provoke crossed intervals"
+    assert fixed.repaired_intervals == int(crossed.sum())
+    assert np.all(fixed.model.weights_lower <= fixed.model.weights_upper)
+    mid = 0.5 * (raw.model.weights_lower + raw.model.weights_upper)
+    np.testing.assert_allclose(fixed.model.weights_lower[crossed], mid[crossed], atol=1e-12)
+    np.testing.assert_array_equal(
+        fixed.model.weights_upper[~crossed], raw.model.weights_upper[~crossed]
+    )
+
+
+def test_covariance_wind_up_is_bounded() -> None:
+    """Data that excite only one corner: unexcited directions are divided by lambda at every
+    step. Without the bound P grows by 0.9^-N; with it P stays at the prior's scale and the
+    unexcited weights stay put."""
+    rng = np.random.default_rng(2)
+    theta = rng.uniform(4.5, 6.0, (492, 2))
+    u = crossed_inverse(theta) + rng.normal(0, 0.5, (492, 2))
+    guarded = train_ilse(paper_model(), theta, u, forgetting=0.9, p0=100.0)
+    assert guarded.covariance_max_diag.max() <= 100.0 * (1 + 1e-9)
+    assert np.all(np.isfinite(guarded.model.weights_upper))
+    far = [k for k, (i, j) in enumerate(paper_model().rules.rule_sets) if i <= 1 and j <= 1]
+    assert np.all(np.abs(guarded.model.weights_upper[far]) < 1.0)  # NB/NS corner never excited
+    assert guarded.rmse_history[-1] < 1.5  # and the excited corner is fitted
+    unguarded = train_ilse(paper_model(), theta[:200], u[:200], forgetting=0.9, p_max=np.inf)
+    assert unguarded.covariance_max_diag.max() > 1e10  # ~100 * 0.9^-200
+
+
+def test_histories() -> None:
+    theta, u = noisy_data(100)
+    result = train_ilse(paper_model(), theta, u, passes=2, rmse_every=10)
+    assert result.weight_history_lower.shape == (201, 25, 2)
+    np.testing.assert_array_equal(result.weight_history_lower[0], 0.0)
+    np.testing.assert_array_equal(result.weight_history_upper[-1], result.model.weights_upper)
+    assert result.rmse_samples.tolist() == list(range(0, 201, 10))
+    final = np.sqrt(np.sum((u - result.model.predict(theta)) ** 2) / 100)
+    assert result.rmse_history[-1] == pytest.approx(final, rel=1e-12)
+    assert result.covariance_max_diag.shape == (200, 2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"forgetting": 0.0}, "forgetting"),
+        ({"forgetting": 1.5}, "forgetting"),
+        ({"p0": -1.0}, "p0"),
+        ({"initial_weights": "random"}, "initial_weights"),
+    ],
+)
+def test_bad_training_arguments(kwargs, message) -> None:
+    theta, u = noisy_data(10)
+    with pytest.raises(ValueError, match=message):
+        train_ilse(paper_model(), theta, u, **kwargs)
+
+
+def test_bad_training_data() -> None:
+    theta, u = noisy_data(10)
+    with pytest.raises(ValueError, match="rows"):
+        train_ilse(paper_model(), theta, u[:5])
+    u[3, 1] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        train_ilse(paper_model(), theta, u)
+    theta[0, 0] = np.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        train_ilse(paper_model(), theta, noisy_data(10)[1])
