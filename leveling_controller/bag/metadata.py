@@ -22,16 +22,16 @@ class FileSummary:
     counts: dict[str, int] = field(default_factory=dict)
     start_ns: int = 0
     end_ns: int = 0
+    message_count: int = field(init=False)
 
-    @property
-    def message_count(self) -> int:
-        """Messages in the file."""
-        return sum(self.counts.values())
+    def __post_init__(self) -> None:
+        self.message_count = sum(self.counts.values())
 
     def add(self, topic: str, log_time_ns: int) -> None:
         """Count one message."""
         if not self.message_count:
             self.start_ns = self.end_ns = log_time_ns
+        self.message_count += 1
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.start_ns = min(self.start_ns, log_time_ns)
         self.end_ns = max(self.end_ns, log_time_ns)

@@ -147,15 +147,25 @@ class Recorder:
             self.node.get_logger().info(f"{name}: publishers changed, re-subscribed with {qos}")
         stamped = schema.header_first(type_name)
         write = self.writer.write
+        cls = schema.message_class(type_name)
 
-        def on_message(data: bytes, info: dict[str, Any]) -> None:
+        def store(data: bytes, info: dict[str, Any]) -> None:
             log_ns = info.get("received_timestamp") or time.time_ns()
             pub_ns = (_stamp_ns(data) if stamped else 0) or info.get("source_timestamp") or log_ns
             write(name, data, log_ns, pub_ns)
 
-        sub = self.node.create_subscription(
-            schema.message_class(type_name), name, on_message, qos, raw=True
-        )
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
+            store(data, info)
+            # The executor takes one message per wait, and a wait costs more than a message
+            # here: take what else is queued now (as the executor itself takes it).
+            with sub.handle:
+                for _ in range(self._depth):
+                    taken = sub.handle.take_message(cls, True)
+                    if taken is None:
+                        break
+                    store(*taken)
+
+        sub = self.node.create_subscription(cls, name, on_message, qos, raw=True)
         self._subscriptions[name] = (sub, qos)
 
     def _ignore(self, name: str, why: str) -> None:
@@ -183,28 +193,41 @@ def progress_line(writer: BagWriter, elapsed_s: float) -> str:
 def run(
     executor: Any,
     recorder: Recorder,
-    should_stop: Callable[[], bool],
+    stop: Any,
     *,
     poll_interval_s: float = 1.0,
     flush_interval_s: float = 0.25,
     progress: Callable[[str], None] | None = None,
     progress_interval_s: float = 1.0,
 ) -> None:
-    """Spin until `should_stop()`: poll the graph, flush chunks, report progress."""
-    start = now = time.monotonic()
-    next_poll = next_flush = next_progress = now
-    while not should_stop():
-        executor.spin_once(timeout_sec=min(flush_interval_s, poll_interval_s) / 2)
-        now = time.monotonic()
-        if now >= next_poll:
-            recorder.poll_topics()
-            next_poll = now + poll_interval_s
-        if now >= next_flush:
-            recorder.writer.flush()
-            next_flush = now + flush_interval_s
-        if progress and now >= next_progress:
-            progress(progress_line(recorder.writer, now - start))
-            next_progress = now + progress_interval_s
+    """Spin until the rclpy Future ``stop`` is done: poll the graph, flush chunks, show progress.
+
+    The periodic work runs in steady-clock timers on the recorder's node (sim time never
+    stalls them), so the executor spins without a timeout: rclpy's spin_once(timeout)
+    builds a timer per call, which halves the message rate.
+    """
+    from rclpy.clock import Clock, ClockType
+
+    node = recorder.node
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    start = time.monotonic()
+    timers = [
+        node.create_timer(poll_interval_s, recorder.poll_topics, clock=steady),
+        node.create_timer(flush_interval_s, recorder.writer.flush, clock=steady),
+    ]
+    if progress is not None:
+        show = progress
+
+        def report() -> None:
+            show(progress_line(recorder.writer, time.monotonic() - start))
+
+        timers.append(node.create_timer(progress_interval_s, report, clock=steady))
+    recorder.poll_topics()
+    try:
+        executor.spin_until_future_complete(stop)
+    finally:
+        for timer in timers:
+            node.destroy_timer(timer)
 
 
 def _size(text: str) -> int:
@@ -247,17 +270,13 @@ def _record(argv: list[str]) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
     from rclpy.utilities import remove_ros_args
 
     args = parser().parse_args(remove_ros_args(["bag-record", *argv])[1:])
     if args.all and (args.topics or args.regex):
         parser().error("--all excludes topic names and --regex")
     out = args.output or Path(datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
-    stop: list[int] = []
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop.append(signum)
-
     writer = BagWriter(
         out,
         compression=args.compression_format,
@@ -265,11 +284,14 @@ def _record(argv: list[str]) -> int:
         max_bag_duration_s=args.max_bag_duration,
     )
     writer.open()
-    # Our own handlers: a signal sets a flag, so no exception lands in the middle of a write.
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("bag_recorder")
+    # The recorder has no parameters; fewer entities make every executor wait cheaper.
+    node = rclpy.create_node("bag_recorder", start_parameter_services=False)
+    stop = Future()
+    stopper = node.create_guard_condition(lambda: stop.set_result(True))
+    # Our own handlers only trigger a guard condition: no exception lands inside a write.
+    signal.signal(signal.SIGINT, lambda _signum, _frame: stopper.trigger())
+    signal.signal(signal.SIGTERM, lambda _signum, _frame: stopper.trigger())
     recorder = Recorder(
         node,
         writer,
@@ -286,7 +308,7 @@ def _record(argv: list[str]) -> int:
         run(
             executor,
             recorder,
-            lambda: bool(stop),
+            stop,
             poll_interval_s=args.poll_interval,
             progress=show,
             progress_interval_s=1.0 if tty else 10.0,
