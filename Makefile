@@ -24,8 +24,9 @@ test: lint
 demo: venv
 	$(PY) -m t2fnn_core.demo
 
+# One BLAS thread: the speed targets are per core.
 bench: venv
-	$(PY) -m tests.benchmarks
+	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -284,10 +284,13 @@ class T1FNN:
     def predict(self, theta_deg: object) -> np.ndarray:
         """Crisp output, mm: the firing-weighted average of the rule weights."""
         theta, single = as_input_batch(theta_deg, len(self.inputs))
-        f = self.rules.firing(theta, self._sigmas, self._coef)[0]  # (M, N)
-        sums = self._weights_and_ones @ f  # (n_outputs + 1, N)
-        u = (sums[:-1] / sums[-1]).T
-        return u[0] if single else u
+        u = np.empty((self.n_outputs, theta.shape[0]))
+        for start in range(0, theta.shape[0], _CHUNK):
+            block = slice(start, start + _CHUNK)
+            f = self.rules.firing(theta[block], self._sigmas, self._coef)[0]  # (M, N)
+            sums = self._weights_and_ones @ f  # (n_outputs + 1, N)
+            u[:, block] = sums[:-1] / sums[-1]
+        return u[:, 0] if single else u.T
 
     def predict_interval(self, theta_deg: object) -> tuple[np.ndarray, np.ndarray]:
         """A type-1 network's interval is a point: (u, u), so both networks share one API."""

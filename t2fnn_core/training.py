@@ -33,7 +33,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .network import IT2FNN, as_input_batch
-from .type_reduction import prefix_candidates, signed_ends
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,17 +67,30 @@ def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: in
     return 0.5 * np.concatenate([firing[:, :n_outputs], firing[:, n_outputs:]], axis=2)
 
 
-def _switch_high(f_lower: np.ndarray, f_upper: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Rules firing high at each end's optimum (E, M), for one sample (M,) and signed ``ends``.
+def _step_regressor(
+    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, n_out: int
+) -> np.ndarray:
+    """q (n_out, 2M) for one sample (firings (M,)) with switch points from the weights ``w``.
 
-    The same candidates as the prediction kernel; the weights change at every ILSE step, so
-    the orders are taken afresh here.
+    The per-step form of the prediction kernel's candidates (type_reduction.py): the weights
+    change at every ILSE step, so each end's order is sorted afresh and the candidates are
+    prefix sums along it; the minimum picks the switch point.
     """
-    orders = np.argsort(ends, axis=1, kind="stable")
-    values = prefix_candidates(f_lower[:, None], (f_upper - f_lower)[:, None], ends, orders)
-    best = values[:, :, 0].argmin(axis=0)  # (E,)
-    ranks = np.argsort(orders, axis=1)
-    return ranks <= best[:, None]
+    n_rules = f_lower.size
+    ends = np.concatenate((w[:, :n_rules], -w[:, n_rules:]))  # signed ends (E, M)
+    order = np.argsort(ends, axis=1)
+    rows = np.arange(ends.shape[0])[:, None]
+    spread_sorted = spread[order]
+    num = np.cumsum(spread_sorted * ends[rows, order], axis=1)
+    num += (ends @ f_lower)[:, None]
+    den = np.cumsum(spread_sorted, axis=1)
+    den += f_lower.sum()
+    best = (num / den).argmin(axis=1)
+    high = np.empty(ends.shape, dtype=bool)
+    high[rows, order] = np.arange(n_rules) <= best[:, None]
+    g = f_lower + spread * high  # g for left ends, h for right ends (eqs 9-10)
+    g *= 0.5 / g.sum(axis=1, keepdims=True)
+    return np.concatenate((g[:n_out], g[n_out:]), axis=1)
 
 
 def train_ilse(
@@ -138,6 +150,7 @@ def train_ilse(
         w = np.concatenate([model.weights_lower.T, model.weights_upper.T], axis=1)
     start = model.with_weights(w[:, :n_rules].T, w[:, n_rules:].T)
     f_lower, f_upper = model.firing_interval(theta)  # (N, M)
+    spread = f_upper - f_lower
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
     cov = np.repeat(np.eye(size)[None] * p0, n_out, axis=0)  # (n_out, 2M, 2M)
     steps = passes * n_samples
@@ -154,14 +167,12 @@ def train_ilse(
             if fixed_q is not None:
                 q = fixed_q[i]
             else:
-                ends = signed_ends(w[:, :n_rules].T, w[:, n_rules:].T)
-                high = _switch_high(f_lower[i], f_upper[i], ends)
-                q = _q(f_lower[i : i + 1], f_upper[i : i + 1], high[None], n_out)[0]
-            pq = np.einsum("oij,oj->oi", cov, q)
-            gain = 1.0 / (forgetting + np.einsum("oi,oi->o", q, pq))
-            error = u[i] - np.einsum("oi,oi->o", q, w)
-            w += (gain * error)[:, None] * pq
-            cov -= gain[:, None, None] * pq[:, :, None] * pq[:, None, :]
+                q = _step_regressor(f_lower[i], spread[i], w, n_out)
+            pq = cov @ q[:, :, None]  # (n_out, 2M, 1)
+            gain = 1.0 / (forgetting + (q[:, None, :] @ pq)[:, 0, 0])
+            error = u[i] - (q * w).sum(axis=1)
+            w += (gain * error)[:, None] * pq[:, :, 0]
+            cov -= (gain[:, None, None] * pq) @ pq.transpose(0, 2, 1)
             if forgetting < 1.0:
                 cov /= forgetting
                 diag = np.diagonal(cov, axis1=1, axis2=2)
