@@ -25,10 +25,15 @@ def unit_step(
     err = target_m - pos_m
     dv = accel_limit_m_s2 * dt_s
     dist = abs(err)
+    if dist < 1e-12 and abs(vel_m_s) <= dv * (1.0 + 1e-9):  # arrived (1 pm): no dither
+        return target_m, 0.0
     n_brake = 0.5 * (math.sqrt(1.0 + 8.0 * dist / (dv * dt_s)) - 1.0)
     speed = min(speed_limit_m_s, dv * n_brake, dist / dt_s)
     desired = math.copysign(speed, err)
     vel = min(max(desired, vel_m_s - dv), vel_m_s + dv)
     # Rounding can leave |vel| a hair above the limit; the limit is a hard cap.
     vel = min(max(vel, -speed_limit_m_s), speed_limit_m_s)
-    return pos_m + vel * dt_s, vel
+    new_pos = pos_m + vel * dt_s
+    if (target_m - new_pos) * err < 0.0:  # only by rounding: the rule never aims past it
+        new_pos = target_m
+    return new_pos, vel
