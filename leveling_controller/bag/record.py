@@ -179,14 +179,13 @@ class Recorder:
         self._subscriptions.clear()
 
 
-def progress_line(writer: BagWriter, elapsed_s: float) -> str:
-    """One line: total messages, rate, size, and messages per topic."""
+def progress_line(writer: BagWriter, elapsed_s: float, rate_hz: float) -> str:
+    """One line: total messages, current rate, size, elapsed time, messages per topic."""
     counts = writer.counts
-    total = sum(counts.values())
     per_topic = " ".join(f"{t}:{n}" for t, n in sorted(counts.items()))
     return (
-        f"{total} msgs ({total / max(elapsed_s, 1e-9):.0f}/s) "
-        f"{writer.size_bytes / 2**20:.2f} MiB {elapsed_s:.0f} s | {per_topic}"
+        f"{sum(counts.values())} msgs ({rate_hz:.0f}/s) {writer.size_bytes / 2**20:.2f} MiB "
+        f"{elapsed_s:.0f} s | {per_topic}"
     )
 
 
@@ -217,9 +216,13 @@ def run(
     ]
     if progress is not None:
         show = progress
+        last = [start, 0]  # time and message count of the previous report
 
         def report() -> None:
-            show(progress_line(recorder.writer, time.monotonic() - start))
+            now, total = time.monotonic(), sum(recorder.writer.counts.values())
+            rate = (total - last[1]) / max(now - last[0], 1e-9)
+            last[:] = [now, total]
+            show(progress_line(recorder.writer, now - start, rate))
 
         timers.append(node.create_timer(progress_interval_s, report, clock=steady))
     recorder.poll_topics()
