@@ -286,7 +286,5 @@ class BagReader:
         """
         from rclpy.serialization import deserialize_message
 
-        classes: dict[str, Any] = {}
         for m in self.messages(topics, start_ns, stop_ns):
-            cls = classes.get(m.type) or classes.setdefault(m.type, schema.message_class(m.type))
-            yield m, deserialize_message(m.data, cls)
+            yield m, deserialize_message(m.data, schema.message_class(m.type))

@@ -1,0 +1,62 @@
+"""Small pure pieces: QoS adaptation rule, header stamp from CDR, topic selection, arguments."""
+
+from __future__ import annotations
+
+import argparse
+import struct
+from types import SimpleNamespace
+
+import pytest
+
+from leveling_controller.bag import play, record
+from leveling_controller.bag.record import Recorder, adapted_qos
+
+
+def _offered(reliability: str, durability: str) -> SimpleNamespace:
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    return SimpleNamespace(
+        reliability=ReliabilityPolicy[reliability], durability=DurabilityPolicy[durability]
+    )
+
+
+@pytest.mark.parametrize(
+    ("offers", "expected"),
+    [
+        ([("RELIABLE", "VOLATILE")], ("RELIABLE", "VOLATILE")),
+        ([("BEST_EFFORT", "VOLATILE")], ("BEST_EFFORT", "VOLATILE")),
+        ([("RELIABLE", "VOLATILE"), ("BEST_EFFORT", "VOLATILE")], ("BEST_EFFORT", "VOLATILE")),
+        ([("RELIABLE", "TRANSIENT_LOCAL")], ("RELIABLE", "TRANSIENT_LOCAL")),
+        ([("RELIABLE", "TRANSIENT_LOCAL"), ("RELIABLE", "VOLATILE")], ("RELIABLE", "VOLATILE")),
+    ],
+)
+def test_adapted_qos(offers: list[tuple[str, str]], expected: tuple[str, str]) -> None:
+    qos = adapted_qos([_offered(*o) for o in offers], depth=7)
+    assert (qos.reliability.name, qos.durability.name, qos.depth) == (*expected, 7)
+
+
+def test_header_stamp_from_cdr_both_byte_orders() -> None:
+    little = b"\x00\x01\x00\x00" + struct.pack("<iI", 12, 345) + b"\x00" * 8
+    big = b"\x00\x00\x00\x00" + struct.pack(">iI", 12, 345) + b"\x00" * 8
+    assert record._stamp_ns(little) == record._stamp_ns(big) == 12_000_000_345
+    assert record._stamp_ns(b"\x00\x01\x00\x00") == 0
+
+
+def test_topic_selection() -> None:
+    everything = Recorder(None, None, exclude="^/rosout$")  # type: ignore[arg-type]
+    assert everything.wanted("/rig/imu") and not everything.wanted("/rosout")
+    some = Recorder(None, None, topics=["rig/imu"], regex="^/leveling/")  # type: ignore[arg-type]
+    assert some.wanted("/rig/imu") and some.wanted("/leveling/output")
+    assert not some.wanted("/rig/inclination")
+
+
+def test_argument_parsing() -> None:
+    assert record._size("500K") == 500 * 1024 and record._size("2G") == 2 * 2**30
+    assert record._size("1000") == 1000
+    with pytest.raises(argparse.ArgumentTypeError):
+        record._size("lots")
+    assert play._remap("/a:=/b") == ("/a", "/b")
+    with pytest.raises(argparse.ArgumentTypeError):
+        play._remap("/a=/b")
+    args = play.parser().parse_args(["bag", "--clock"])
+    assert args.clock == 100.0
