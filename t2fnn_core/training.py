@@ -173,16 +173,17 @@ def train_ilse(
             error = u[i] - (q * w).sum(axis=1)
             w += (gain * error)[:, None] * pq[:, :, 0]
             cov -= (gain[:, None, None] * pq) @ pq.transpose(0, 2, 1)
+            diag = np.diagonal(cov, axis1=1, axis2=2)  # a view: follows cov's updates
             if forgetting < 1.0:
                 cov /= forgetting
-                diag = np.diagonal(cov, axis1=1, axis2=2)
                 if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
                     cov = _nearest_definite(cov, p_max)
+                    diag = np.diagonal(cov, axis1=1, axis2=2)
                     repairs += 1
                 elif diag.max() > p_max:
                     scale = np.sqrt(np.minimum(1.0, p_max / diag))
                     cov *= scale[:, :, None] * scale[:, None, :]
-            max_diag[step] = np.diagonal(cov, axis1=1, axis2=2).max(axis=1)
+            max_diag[step] = diag.max(axis=1)
             step += 1
             history[step] = w
             if step % every == 0 and step % n_samples != 0:
