@@ -118,25 +118,28 @@ class CableRig:
 
         The hook position and the body's orientation and their rates are kept, so a new
         centre of gravity leaves the body out of equilibrium and it swings to its new rest
-        pose (the payload "becomes slantwise"). Giving ``cog_offset_m`` without
-        ``initial_tilt_deg`` clears the initial-tilt override so the new CoG takes effect.
+        pose (the payload "becomes slantwise"). Only ``initial_tilt_deg`` given here re-solves
+        the payload CoG; otherwise the CoG it produced earlier stays where it is (adding a
+        weight tilts the payload) and an explicit ``cog_offset_m`` replaces it.
 
         Raises:
             ValueError: from RigParams validation, naming the field.
         """
         changes: dict[str, object] = {}
+        if initial_tilt_deg is _KEEP:
+            # Freeze the resolved CoG: the payload itself does not move when weights change.
+            changes["initial_tilt_deg"] = None
+            changes["cog_offset_m"] = self.cog_offset_m
+        else:
+            changes["initial_tilt_deg"] = (
+                None if initial_tilt_deg is None else tuple(float(t) for t in initial_tilt_deg)  # type: ignore[attr-defined]
+            )
         if payload_mass_kg is not None:
             changes["payload_mass_kg"] = float(payload_mass_kg)
         if cog_offset_m is not None:
             changes["cog_offset_m"] = tuple(float(c) for c in cog_offset_m)
-            if initial_tilt_deg is _KEEP:
-                changes["initial_tilt_deg"] = None
         if added_weights is not None:
             changes["added_weights"] = tuple(tuple(float(v) for v in w) for w in added_weights)
-        if initial_tilt_deg is not _KEEP:
-            changes["initial_tilt_deg"] = (
-                None if initial_tilt_deg is None else tuple(float(t) for t in initial_tilt_deg)  # type: ignore[attr-defined]
-            )
         new_params = replace(self.params, **changes)  # validates
         hook, hook_rate = self._hook_state()
         self._configure(new_params)

@@ -166,14 +166,19 @@ def test_set_payload_keeps_the_motion_continuous_and_moves_to_the_new_rest() -> 
     assert out["tilt"][-period:].mean(axis=0) == pytest.approx(np.degrees(expected), abs=0.02)
 
 
-def test_set_payload_cog_clears_initial_tilt_and_validates() -> None:
+def test_set_payload_keeps_an_initial_tilt_cog_unless_told_otherwise() -> None:
     rig = CableRig(RigParams(initial_tilt_deg=(2.0, 1.0)))
+    cog = rig.cog_offset_m
+    rig.set_payload(added_weights=[(5.0, 0.0, 0.3, 0.0)])
+    assert rig.cog_offset_m == cog and rig.params.initial_tilt_deg is None
+    assert np.degrees(rig.rest_tilt_rad)[0] < 1.5  # 5 kg on the +y side lowers corner B
     rig.set_payload(cog_offset_m=(0.0, 0.0, -0.3))
-    assert rig.params.initial_tilt_deg is None and rig.cog_offset_m == (0.0, 0.0, -0.3)
+    assert rig.cog_offset_m == (0.0, 0.0, -0.3)
     with pytest.raises(ValueError, match="payload_mass_kg"):
         rig.set_payload(payload_mass_kg=-1.0)
     rig.set_payload(initial_tilt_deg=(1.0, -1.0))
     assert rig.cog_offset_m == pytest.approx(resolve_cog_offset(rig.params))
+    assert np.degrees(rig.rest_tilt_rad) == pytest.approx([1.0, -1.0], abs=1e-3)
 
 
 def test_reset_returns_to_the_initial_state() -> None:
