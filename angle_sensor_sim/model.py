@@ -60,32 +60,45 @@ class InclinometerParams:
 
 
 class Inclinometer:
-    """Stateful model of the sensor pair; deterministic for a given seed."""
+    """Stateful model of the sensor pair; deterministic for a given seed.
+
+    The per-sample path uses plain floats: it runs at the physics rate in the lockstep
+    loop, where numpy's small-array overhead would dominate.
+    """
+
+    _BLOCK = 256  # random draws are made in blocks, consumed one sample at a time
 
     def __init__(self, params: InclinometerParams, seed: int = 0) -> None:
         self.params = params
         self._seed = int(seed)
         d = math.hypot(params.half_length_m, params.half_width_m)
-        a, b = params.half_length_m / d, params.half_width_m / d
-        # Rows give [theta_x, theta_y]: theta_x along D2 = (-a, b), theta_y along D1 = (a, b).
-        self._axes = np.array([[-a, b, 0.0], [a, b, 0.0]])
+        self._a, self._b = params.half_length_m / d, params.half_width_m / d
         self._tau_s = 1.0 / (2.0 * math.pi * params.lowpass_hz)
+        self._period_s = 1.0 / params.rate_hz
         self.reset()
 
     def reset(self) -> None:
         """Forget the filter state and the sample clock; re-seed the noise."""
         self._rng = np.random.default_rng(self._seed)
-        self._filtered_deg: np.ndarray | None = None
-        self._last_t_s: float | None = None
-        self._t0_s: float | None = None
+        self._draw = self._BLOCK
+        self._filtered: list[float] | None = None  # [theta_x, theta_y] deg
+        self._last_t_s = -math.inf
+        self._t0_s = 0.0
         self._next_index = 0
         self.rejected_inputs = 0
         self.dropouts = 0
 
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] from specific force: asin(e_k . f / g)."""
-        s = self._axes @ np.asarray(specific_force_m_s2, float) / self.params.gravity_m_s2
-        return np.degrees(np.arcsin(np.clip(s, -1.0, 1.0)))
+        fx, fy, _ = (float(v) for v in specific_force_m_s2)
+        return np.array(self._raw(fx, fy))
+
+    def _raw(self, fx: float, fy: float) -> tuple[float, float]:
+        # theta_x along D2 = (-a, b), theta_y along D1 = (a, b).
+        g = self.params.gravity_m_s2
+        sx = min(max((-self._a * fx + self._b * fy) / g, -1.0), 1.0)
+        sy = min(max((self._a * fx + self._b * fy) / g, -1.0), 1.0)
+        return math.degrees(math.asin(sx)), math.degrees(math.asin(sy))
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray | None:
         """Feed one accelerometer sample; returns [theta_x, theta_y] in deg when one is due.
@@ -94,38 +107,49 @@ class Inclinometer:
         between samples, on a dropout, and for a non-finite input (which is also not fed
         to the filter). A time stamp going backwards restarts the model.
         """
-        f = np.asarray(specific_force_m_s2, float)
-        if f.shape != (3,) or not np.all(np.isfinite(f)) or not math.isfinite(t_s):
+        if len(specific_force_m_s2) != 3:
             self.rejected_inputs += 1
             return None
-        if self._last_t_s is not None and t_s < self._last_t_s:
+        fx, fy, fz = (float(v) for v in specific_force_m_s2)
+        if not all(math.isfinite(v) for v in (fx, fy, fz, t_s)):
+            self.rejected_inputs += 1
+            return None
+        if t_s < self._last_t_s:
             self.reset()
-        raw = self.raw_angles_deg(f)
-        if self._filtered_deg is None:
-            self._filtered_deg = raw  # start settled, no start-up transient
+        raw = self._raw(fx, fy)
+        if self._filtered is None:
+            self._filtered = list(raw)  # start settled, no start-up transient
             self._t0_s = t_s
         else:
             # Exact discretisation of the first-order low-pass over the actual interval.
             k = 1.0 - math.exp(-(t_s - self._last_t_s) / self._tau_s)
-            self._filtered_deg = self._filtered_deg + k * (raw - self._filtered_deg)
+            filt = self._filtered
+            filt[0] += k * (raw[0] - filt[0])
+            filt[1] += k * (raw[1] - filt[1])
         self._last_t_s = t_s
-        period = 1.0 / self.params.rate_hz
-        due = self._t0_s + self._next_index * period
-        if t_s < due - _TIME_TOL_S:
+        if t_s < self._t0_s + self._next_index * self._period_s - _TIME_TOL_S:
             return None
         # Skip grid points that passed without an input (input slower than the output rate).
-        self._next_index = int((t_s - self._t0_s + _TIME_TOL_S) / period) + 1
+        self._next_index = int((t_s - self._t0_s + _TIME_TOL_S) / self._period_s) + 1
         return self._sample()
 
     def _sample(self) -> np.ndarray | None:
         p = self.params
-        # Draw noise and the dropout every sample so the stream does not depend on dropouts.
-        noise = self._rng.normal(0.0, 1.0, 2) * p.noise_std_deg
-        drop = self._rng.random() < p.dropout_probability
+        if self._draw == self._BLOCK:
+            self._noise = self._rng.normal(0.0, 1.0, (self._BLOCK, 2)).tolist()
+            self._uniform = self._rng.random(self._BLOCK).tolist()
+            self._draw = 0
+        # Noise and dropout are drawn every sample so the stream does not depend on dropouts.
+        nx, ny = self._noise[self._draw]
+        drop = self._uniform[self._draw] < p.dropout_probability
+        self._draw += 1
         if drop:
             self.dropouts += 1
             return None
-        value = self._filtered_deg + np.asarray(p.bias_deg) + noise
+        out = [
+            self._filtered[0] + p.bias_deg[0] + nx * p.noise_std_deg,
+            self._filtered[1] + p.bias_deg[1] + ny * p.noise_std_deg,
+        ]
         if p.resolution_deg > 0.0:
-            value = np.round(value / p.resolution_deg) * p.resolution_deg
-        return np.clip(value, -p.range_deg, p.range_deg)
+            out = [round(v / p.resolution_deg) * p.resolution_deg for v in out]
+        return np.array([min(max(v, -p.range_deg), p.range_deg) for v in out])

@@ -51,8 +51,12 @@ class CableRig:
         self.cog_offset_m = resolve_cog_offset(params)
         self.table = StaticsTable(params, self.cog_offset_m)
         self.model: BodyModel = build_body_model(params, self.cog_offset_m)
-        self._cog_body_m = combined_cog_m(params, self.cog_offset_m, np.zeros(2))[0]
+        cog_body_m = combined_cog_m(params, self.cog_offset_m, np.zeros(2))[0]
+        self._mount_from_cog_m = tuple((-cog_body_m).tolist())  # mount at the body origin
         self._disc_cache: dict[float, tuple[Discretisation, np.ndarray]] = {}
+        accel = discretise(self.model, params.physics_dt_s)
+        self._accel_x, self._accel_w = accel.accel[:, :8], accel.accel[:, 8:]
+        self._accel_f = accel.accel_f
 
     def _discretisation(self, h_s: float) -> tuple[Discretisation, np.ndarray]:
         key = round(h_s, 12)
@@ -222,7 +226,7 @@ class CableRig:
     def rotation_matrix(self) -> np.ndarray:
         """Body -> world rotation (3, 3)."""
         if "rot" not in self._cache:
-            self._cache["rot"] = _rotation(float(self._x[2]), float(self._x[3]))
+            self._cache["rot"] = np.array(_rotation(float(self._x[2]), float(self._x[3])))
         return self._cache["rot"]
 
     @property
@@ -235,7 +239,7 @@ class CableRig:
     @property
     def rest_tilt_rad(self) -> np.ndarray:
         """Tilt [theta_x, theta_y] the body settles to at the current unit positions."""
-        up = _rotation(self._w[0], self._w[1])[2]
+        up = np.array(_rotation(self._w[0], self._w[1])[2])
         return tilt_from_up(self.params, up)
 
     @property
@@ -250,15 +254,16 @@ class CableRig:
     def angular_velocity_rad_s(self) -> np.ndarray:
         """Angular velocity in the body frame (3,), via the rotation vector's right Jacobian."""
         a, b, _, _, ad, bd = self._x[2:8].tolist()
-        return _body_rate(a, b, ad, bd)
+        return np.array(_body_rate(a, b, ad, bd))
 
     @property
     def acceleration_q(self) -> np.ndarray:
         """Second derivatives of q = [s_x, s_y, r_x, r_y]."""
         if "qdd" not in self._cache:
-            disc, _ = self._discretisation(self.params.physics_dt_s)
-            xw = np.concatenate([self._x, self._w])
-            self._cache["qdd"] = disc.accel @ xw + disc.accel_f @ self._force_n
+            acc = self._accel_x @ self._x + self._accel_w @ np.asarray(self._w)
+            if self.params.wind_force_std_n > 0.0:
+                acc += self._accel_f @ self._force_n
+            self._cache["qdd"] = acc
         return self._cache["qdd"]
 
     @property
@@ -269,15 +274,16 @@ class CableRig:
         return self._cache["sf"].copy()
 
     def _specific_force(self) -> tuple[float, float, float]:
-        # Plain floats: this runs once per step in the lockstep loop, numpy's small-array
-        # overhead (np.cross) would cost more than the whole physics substep.
-        r = self.rotation_matrix.tolist()
+        # Plain floats: this runs once per step in the lockstep loop, where numpy's
+        # small-array overhead would cost more than the physics substeps.
+        a, b, _, _, ad, bd = self._x[2:8].tolist()
+        r = _rotation(a, b)
         sxdd, sydd, axdd, aydd = self.acceleration_q.tolist()
-        gx, gy, gz = (-self._cog_body_m).tolist()
+        gx, gy, gz = self._mount_from_cog_m
         cx = r[0][0] * gx + r[0][1] * gy + r[0][2] * gz  # G -> mount, world frame
         cy = r[1][0] * gx + r[1][1] * gy + r[1][2] * gz
         cz = r[2][0] * gx + r[2][1] * gy + r[2][2] * gz
-        wbx, wby, wbz = self.angular_velocity_rad_s.tolist()
+        wbx, wby, wbz = _body_rate(a, b, ad, bd)
         wx = r[0][0] * wbx + r[0][1] * wby + r[0][2] * wbz
         wy = r[1][0] * wbx + r[1][1] * wby + r[1][2] * wbz
         wz = r[2][0] * wbx + r[2][1] * wby + r[2][2] * wbz
@@ -321,25 +327,21 @@ def _rotation_coefficients(a: float, b: float) -> tuple[float, float, float]:
     return math.sin(t) / t, (1.0 - math.cos(t)) / t2, (t - math.sin(t)) / (t2 * t)
 
 
-def _rotation(a: float, b: float) -> np.ndarray:
-    """Rodrigues' formula for the yaw-free rotation vector (a, b, 0)."""
+def _rotation(a: float, b: float) -> list[list[float]]:
+    """Rodrigues' formula for the yaw-free rotation vector (a, b, 0), rows of R."""
     s, c1, _ = _rotation_coefficients(a, b)
-    return np.array(
-        [
-            [1.0 - c1 * b * b, c1 * a * b, s * b],
-            [c1 * a * b, 1.0 - c1 * a * a, -s * a],
-            [-s * b, s * a, 1.0 - c1 * (a * a + b * b)],
-        ]
-    )
+    return [
+        [1.0 - c1 * b * b, c1 * a * b, s * b],
+        [c1 * a * b, 1.0 - c1 * a * a, -s * a],
+        [-s * b, s * a, 1.0 - c1 * (a * a + b * b)],
+    ]
 
 
-def _body_rate(a: float, b: float, ad: float, bd: float) -> np.ndarray:
+def _body_rate(a: float, b: float, ad: float, bd: float) -> tuple[float, float, float]:
     """Body angular velocity J_r(phi) phi' for phi = (a, b, 0), phi' = (ad, bd, 0)."""
     _, c1, c2 = _rotation_coefficients(a, b)
-    return np.array(
-        [
-            ad + c2 * (-b * b * ad + a * b * bd),
-            bd + c2 * (a * b * ad - a * a * bd),
-            -c1 * (a * bd - b * ad),
-        ]
+    return (
+        ad + c2 * (-b * b * ad + a * b * bd),
+        bd + c2 * (a * b * ad - a * a * bd),
+        -c1 * (a * bd - b * ad),
     )
