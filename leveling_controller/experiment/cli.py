@@ -1,0 +1,135 @@
+"""Command line: `leveling-experiment paper|sweep|report ...`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from t2fnn_core import ModelFileError
+
+from . import paper, plots, sweep
+from .runs import RunResult, run_all
+
+
+def _run_record(r: RunResult) -> dict[str, object]:
+    return {
+        "network": r.spec.controller,
+        "initial_deg": list(r.spec.initial_deg),
+        "seed": r.spec.seed,
+        "settle_s": r.settle_s,
+        "settle_measured_s": r.settle_measured_s,
+        "final_true_deg": list(r.final_true_deg),
+        "travel_floor_s": r.travel_floor_s,
+        "payload_mass_kg": r.spec.payload_mass_kg,
+        "cog_depth_m": r.spec.cog_depth_m,
+        "noise_std_deg": r.spec.noise_std_deg,
+    }
+
+
+def _fmt(value: object, digits: int = 2) -> str:
+    return (
+        "never"
+        if value is None
+        else f"{value:.{digits}f}"
+        if isinstance(value, float)
+        else str(value)
+    )
+
+
+def run_paper(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    results = run_all(paper.paper_specs(seed, model_path), jobs, "paper")
+    summary = paper.summarise(results)
+    doc = {
+        "protocol": "paper",
+        "seed": seed,
+        "model_path": model_path or "default",
+        "wall_s": time.monotonic() - start,
+        "runs": [_run_record(r) for r in results],
+        "summary": summary,
+    }
+    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    for i, start_deg in enumerate(paper.PAPER_STARTS_DEG):
+        plots.fig7(results, start_deg, out / f"fig7_start{i}.png")
+        plots.fig8(results, start_deg, out / f"fig8_start{i}.png")
+    lines = [
+        "| network | runs | levelled in 20 s | mean settle (s) | max settle (s) | mean STD (deg) | travel floor (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for network, s in summary.items():
+        lines.append(
+            f"| {plots.LABELS[network]} | {s['runs']} | {s['levelled_within_20_s']} | {_fmt(s['mean_settle_s'])} | "
+            f"{_fmt(s['max_settle_s'])} | {_fmt(s['mean_std_deg'], 4)} | {_fmt(s['mean_travel_floor_s'])} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return doc
+
+
+def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    results = run_all(sweep.sweep_specs(n, seed, model_path), jobs, "sweep")
+    summary = sweep.summarise(results)
+    doc = {
+        "protocol": "sweep",
+        "seed": seed,
+        "payloads": n,
+        "model_path": model_path or "default",
+        "wall_s": time.monotonic() - start,
+        "runs": [_run_record(r) for r in results],
+        "summary": summary,
+    }
+    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    plots.sweep_figure(results, out / "sweep_settling.png")
+    lines = [
+        "| controller | payloads | success in 20 s | median settle (s) | p90 (s) | max (s) | median excess over floor (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for controller, s in summary.items():
+        lines.append(
+            f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {_fmt(s['median_settle_s'])} | "
+            f"{_fmt(s['p90_settle_s'])} | {_fmt(s['max_settle_s'])} | {_fmt(s['median_excess_over_floor_s'])} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return doc
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in ("paper", "sweep"):
+        p = sub.add_parser(name)
+        p.add_argument("--out", type=Path, required=True, help="output directory")
+        p.add_argument("--seed", type=int, default=1)
+        p.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
+        p.add_argument("--model", default="", help="model file (default: the shipped model)")
+        if name == "sweep":
+            p.add_argument("--payloads", type=int, default=100)
+    report = sub.add_parser("report", help="write docs/results.md from paper and sweep outputs")
+    report.add_argument("--paper", type=Path, required=True)
+    report.add_argument("--sweep", type=Path, required=True)
+    report.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "paper":
+            run_paper(args.out, args.seed, args.jobs, args.model)
+        elif args.command == "sweep":
+            if args.payloads < 1:
+                parser.error("--payloads must be at least 1")
+            run_sweep(args.out, args.payloads, args.seed, args.jobs, args.model)
+        else:
+            from .report import write_report
+
+            write_report(args.paper, args.sweep, args.out)
+    except (ModelFileError, OSError, ValueError) as error:
+        print(f"leveling-experiment: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    return 0
