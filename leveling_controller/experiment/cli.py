@@ -39,10 +39,12 @@ def _fmt(value: object, digits: int = 2) -> str:
     )
 
 
-def run_paper(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
+def run_paper(
+    out: Path, seed: int, jobs: int | None, model_path: str, runs: int = paper.RUNS_PER_START
+) -> dict[str, object]:
     out.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
-    results = run_all(paper.paper_specs(seed, model_path), jobs, "paper")
+    results = run_all(paper.paper_specs(seed, model_path, runs), jobs, "paper")
     summary = paper.summarise(results)
     doc = {
         "protocol": "paper",
@@ -111,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--model", default="", help="model file (default: the shipped model)")
         if name == "sweep":
             p.add_argument("--payloads", type=int, default=100)
+        else:
+            p.add_argument(
+                "--runs", type=int, default=paper.RUNS_PER_START, help="runs per start (paper: 5)"
+            )
     report = sub.add_parser("report", help="write docs/results.md from paper and sweep outputs")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
@@ -118,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == "paper":
-            run_paper(args.out, args.seed, args.jobs, args.model)
+            if args.runs < 2:
+                parser.error("--runs must be at least 2 (the STD needs two runs)")
+            run_paper(args.out, args.seed, args.jobs, args.model, args.runs)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
