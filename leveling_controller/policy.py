@@ -43,6 +43,7 @@ __all__ = [
     "PolicyConfig",
     "State",
     "load_inverse_model",
+    "model_source",
 ]
 
 NETWORKS = ("t2fnn", "t1fnn")
@@ -182,6 +183,11 @@ class LevelingPolicy:
         self._last_sample_s: float | None = None
         self._new_sample = False
         self._stop_pending = False  # send the current position once (stop where they are)
+
+    def reconfigure(self, config: PolicyConfig) -> None:
+        """New tuning from now on; the samples already averaged are kept."""
+        self.config = config
+        self._filter.window_s, self._filter.warmup_s = config.filter_window_s, config.warmup_s
 
     @property
     def state(self) -> State:
@@ -334,6 +340,13 @@ def load_inverse_model(model_path: str | Path | None, network: str) -> InverseMo
             )
         return model
     return model.to_t1() if network == "t1fnn" else model
+
+
+def model_source(model_path: str | Path | None) -> str:
+    """Where :func:`load_inverse_model` takes the model from, for logs and diagnostics."""
+    if model_path:
+        return str(model_path)
+    return str(DEFAULT_MODEL_PATH) if DEFAULT_MODEL_PATH.exists() else "paper preset"
 
 
 def _positions(unit_pos_m: object) -> np.ndarray | None:

@@ -1,0 +1,137 @@
+"""The three nodes in one process on simulated time: levelling, states, bad input, safety.
+
+One representative levelling run goes through ROS here; the paper's four starts, both
+networks and untuned payloads run in the lockstep runner (tests/leveling_controller).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+
+from leveling_controller.lockstep import settling_time_s
+from tests.integration.harness import Loop
+
+STROKE_M = 0.15
+
+
+@pytest.fixture
+def loop(ros_context: Any) -> Iterator[Loop]:
+    harness = Loop(ros_context, initial_tilt_deg=(5.8, 2.7))
+    try:
+        yield harness
+    finally:
+        harness.close()
+
+
+def assert_commands_safe(loop: Loop) -> None:
+    assert loop.commands, "the controller never commanded"
+    for data in loop.commands:
+        assert len(data) == 2
+        assert all(math.isfinite(v) and abs(v) <= STROKE_M for v in data)
+
+
+def states_seen(loop: Loop, after_s: float = -1.0) -> list[str]:
+    """The sequence of distinct states reported in /diagnostics after a time."""
+    seq: list[str] = []
+    for t, state, _, _ in loop.states:
+        if t > after_s and (not seq or seq[-1] != state):
+            seq.append(state)
+    return seq
+
+
+def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> None:
+    loop.advance(20.0)
+    t, true_deg = loop.series("true")
+    tm, measured_deg = loop.series("measured")
+    assert len(tm) == pytest.approx(20.0 * 20, abs=2)  # 20 Hz samples reached the probe
+    assert settling_time_s(t, true_deg) <= 20.0
+    assert settling_time_s(tm, measured_deg) <= 20.0
+    assert np.max(np.abs(true_deg[-1])) < 0.2
+    assert states_seen(loop) == ["HOLD", "LEVELING", "LEVEL"]
+    levels = {state: level for _, state, level, _ in loop.states}
+    assert levels["HOLD"] == DiagnosticStatus.WARN[0] and levels["LEVEL"] == 0
+    assert_commands_safe(loop)
+    # /leveling/output: [u_x, u_y, u_x_lower, u_x_upper, u_y_lower, u_y_upper] in m.
+    first = loop.outputs[0]
+    assert len(first) == 6
+    assert first[2] <= first[0] <= first[3] and first[4] <= first[1] <= first[5]
+    assert first[0] < -0.02 and first[1] < -0.02  # paper preset at (5.8, 2.7): about -31, -34 mm
+
+
+def test_a_sensor_that_stops_holds_the_units_and_levelling_resumes(loop: Loop) -> None:
+    loop.advance(2.0)
+    assert loop.state() == "LEVELING"
+    loop.sensor_enabled(False)
+    loop.advance(2.0)
+    assert loop.state() == "HOLD"
+    held = np.array(loop.unit_pos_m[-100:])  # the second second without samples
+    assert np.ptp(held, axis=0).max() < 1e-9
+    assert any("no fresh angle" in m for _, s, _, m in loop.states if s == "HOLD")
+    loop.sensor_enabled(True)
+    loop.advance(14.0)
+    assert states_seen(loop, after_s=2.0) == ["LEVELING", "HOLD", "LEVELING", "LEVEL"]
+    t, true_deg = loop.series("true")
+    assert settling_time_s(t, true_deg) <= 20.0
+    assert_commands_safe(loop)
+
+
+def test_nan_is_rejected_out_of_range_faults_and_enable_re_arms(loop: Loop) -> None:
+    loop.advance(1.5)
+    assert loop.state() == "LEVELING"
+    loop.sensor_enabled(False)
+
+    def inject_every_sample(value: tuple[float, float]):
+        def hook(now: float) -> None:
+            if round(now * 100) % 5 == 0:  # at the sensor's 20 Hz
+                loop.inject(value)
+
+        return hook
+
+    loop.advance(1.0, inject_every_sample((math.nan, 1.0)))
+    assert loop.controller.policy.rejected_samples >= 15
+    assert loop.state() == "HOLD"  # rejected samples are no fresh data
+    # Garbage joint states are ignored too (no crash, counted).
+    loop.joint_pub.publish(JointState(name=["a"], position=[1.0]))
+    loop.advance(0.1)
+    assert loop.controller._bad_joint_states == 1
+
+    loop.advance(1.0, inject_every_sample((7.0, 1.0)))
+    assert loop.state() == "FAULT"
+    fault = [m for _, s, _, m in loop.states if s == "FAULT"]
+    assert fault and "outside +-6 deg" in fault[0]
+    assert next(lvl for _, s, lvl, _ in loop.states if s == "FAULT") == DiagnosticStatus.ERROR[0]
+    n_commands = len(loop.commands)
+    loop.sensor_enabled(True)  # real, in-range data again: FAULT stays latched
+    loop.advance(2.0)
+    assert loop.state() == "FAULT"
+    assert len(loop.commands) == n_commands
+    stopped = np.array(loop.unit_pos_m[-150:])
+    assert np.ptp(stopped, axis=0).max() < 1e-9
+
+    assert "was FAULT" in loop.enable(True)
+    loop.advance(1.0)
+    assert loop.state() == "LEVELING"
+    assert "disabled" in loop.enable(False)
+    loop.advance(1.0)
+    assert loop.state() == "DISABLED"
+    assert np.ptp(np.array(loop.unit_pos_m[-50:]), axis=0).max() < 1e-9
+    assert_commands_safe(loop)
+
+
+def test_parameters_are_validated_and_tuning_applies_at_run_time(loop: Loop) -> None:
+    from rclpy.parameter import Parameter
+
+    ctl = loop.controller
+    bad = ctl.set_parameters([Parameter("level_enter_deg", value=0.5)])[0]
+    assert not bad.successful and "level_exit_deg" in bad.reason
+    assert not ctl.set_parameters([Parameter("step_fraction", value=2.0)])[0].successful
+    assert not ctl.set_parameters([Parameter("network", value="t1fnn")])[0].successful
+    assert ctl.set_parameters([Parameter("step_fraction", value=0.2)])[0].successful
+    assert ctl.policy.config.step_fraction == 0.2
