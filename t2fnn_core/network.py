@@ -21,10 +21,12 @@ from .fuzzy_sets import InputSets
 from .type_reduction import SwitchKernel
 
 TNorm = Literal["product", "minimum"]
-# Every point of a universe lies within this many lower sigmas of some set centre. Then the
-# scaled firings stay within exp(+-50 * n_inputs): no overflow, no underflow to zero.
+# Every point of a universe lies within this many lower sigmas of some set centre, so some rule
+# fires at least exp(-50 * n_inputs) at its lower bound; with at most MAX_INPUTS inputs that is
+# above 1e-304, a normal float: no firing sum underflows to zero and no ratio becomes 0/0.
 MAX_REACH_SIGMAS = 10.0
-_CHUNK = 2048  # inputs per block: keeps the (M, E, N) candidate array in cache
+MAX_INPUTS = 14
+_CHUNK = 4096  # inputs per block: keeps the (M, E, N) candidate array in cache
 
 
 def as_input_batch(theta_deg: object, n_inputs: int) -> tuple[np.ndarray, bool]:
@@ -51,8 +53,8 @@ class RuleGrid:
     tnorm: TNorm = "product"
 
     def __post_init__(self) -> None:
-        if not self.inputs:
-            raise ValueError("a rule base needs at least one input")
+        if not 1 <= len(self.inputs) <= MAX_INPUTS:
+            raise ValueError(f"a rule base needs 1 to {MAX_INPUTS} inputs, got {len(self.inputs)}")
         if self.tnorm not in ("product", "minimum"):
             raise ValueError(f"tnorm must be 'product' or 'minimum', got {self.tnorm!r}")
         object.__setattr__(self, "inputs", tuple(self.inputs))
@@ -109,10 +111,8 @@ class RuleGrid:
         """Firing strengths (bands, M, N) of inputs ``theta`` (N, n_inputs), clamped to the
         universe, for set widths ``sigmas`` (and their ``log_coefficients``).
 
-        All firings of one input are scaled by one factor so that the largest firing of the
-        first band (the lower bound) is exactly 1. Every ratio downstream is unchanged, and
-        every candidate denominator of the type reduction is at least 1: nothing can underflow
-        to 0/0. The coverage check in __post_init__ keeps the scaled firings finite.
+        The coverage check in __post_init__ keeps the largest lower firing of every input
+        above 1e-304, so every candidate denominator of the type reduction is positive.
         """
         owner, centres, flat_index = self._flat
         lo, hi = self._bounds
@@ -125,7 +125,6 @@ class RuleGrid:
             widths = np.stack(sigmas)[:, :, None]
             log_mu = -0.5 * z2[None] / widths**2  # (bands, S, N)
             log_f = log_mu[:, flat_index.T].min(axis=1)  # (bands, M, N)
-        log_f -= log_f[0].max(axis=0)
         return np.exp(log_f, out=log_f)
 
 
@@ -176,7 +175,7 @@ class IT2FNN:
         return SwitchKernel.build(self.weights_lower, self.weights_upper)
 
     def firing_interval(self, theta_deg: object) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper firing strengths (N, M), scaled so the largest upper one is 1."""
+        """Lower and upper firing strengths (N, M) of the rules (eqs 6-7)."""
         theta, _ = as_input_batch(theta_deg, len(self.inputs))
         f = self.rules.firing(theta, self._sigmas, self._coef)
         return f[0].T, f[1].T

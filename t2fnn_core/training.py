@@ -168,22 +168,11 @@ def train_ilse(
                 q = fixed_q[i]
             else:
                 q = _step_regressor(f_lower[i], spread[i], w, n_out)
-            pq = cov @ q[:, :, None]  # (n_out, 2M, 1)
-            gain = 1.0 / (forgetting + (q[:, None, :] @ pq)[:, 0, 0])
-            error = u[i] - (q * w).sum(axis=1)
-            w += (gain * error)[:, None] * pq[:, :, 0]
-            cov -= (gain[:, None, None] * pq) @ pq.transpose(0, 2, 1)
-            diag = np.diagonal(cov, axis1=1, axis2=2)  # a view: follows cov's updates
-            if forgetting < 1.0:
-                cov /= forgetting
-                if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
-                    cov = _nearest_definite(cov, p_max)
-                    diag = np.diagonal(cov, axis1=1, axis2=2)
-                    repairs += 1
-                elif diag.max() > p_max:
-                    scale = np.sqrt(np.minimum(1.0, p_max / diag))
-                    cov *= scale[:, :, None] * scale[:, None, :]
-            max_diag[step] = diag.max(axis=1)
+            for z in range(n_out):
+                max_diag[step, z], repaired_cov = _rls_update(
+                    cov[z], w[z], q[z], u[i, z], forgetting, p_max
+                )
+                repairs += repaired_cov
             step += 1
             history[step] = w
             if step % every == 0 and step % n_samples != 0:
@@ -254,11 +243,37 @@ def solve_batch_ls(
     return model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
 
 
+def _rls_update(
+    cov: np.ndarray, w: np.ndarray, q: np.ndarray, u: float, forgetting: float, p_max: float
+) -> tuple[float, bool]:
+    """One output's RLS step (eqs 15-17 with forgetting and the wind-up bound), in place.
+
+    Returns the largest diagonal of the new covariance and whether definiteness had to be
+    mended. 2-D BLAS calls (np.dot) on purpose: numpy's batched matmul and broadcast outer
+    products are several times slower at this size.
+    """
+    pq = cov.dot(q)
+    gain = 1.0 / (forgetting + float(q.dot(pq)))
+    k = pq * gain
+    w += k * (u - float(q.dot(w)))
+    cov -= np.dot(k[:, None], pq[None, :])
+    diag = np.diagonal(cov)  # a view: follows cov's updates
+    mended = False
+    if forgetting < 1.0:
+        cov *= 1.0 / forgetting
+        if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
+            cov[:] = _nearest_definite(cov, p_max)
+            mended = True
+        elif diag.max() > p_max:
+            scale = np.sqrt(np.minimum(1.0, p_max / diag))
+            cov *= scale[:, None] * scale[None, :]
+    return float(diag.max()), mended
+
+
 def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
-    """Covariances (n, d, d) with eigenvalues clipped into [p_max * 1e-12, p_max]."""
-    values, vectors = np.linalg.eigh(0.5 * (cov + cov.transpose(0, 2, 1)))
-    values = np.clip(values, p_max * 1e-12, p_max)
-    return np.einsum("nij,nj,nkj->nik", vectors, values, vectors)
+    """The covariance (d, d) with its eigenvalues clipped into [p_max * 1e-12, p_max]."""
+    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
+    return (vectors * np.clip(values, p_max * 1e-12, p_max)) @ vectors.T
 
 
 def _model_of(model: IT2FNN, w: np.ndarray) -> IT2FNN:

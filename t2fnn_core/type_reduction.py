@@ -16,7 +16,9 @@ iteration and no tolerance. A trained network's weights, and so the orders, are 
 are sorted once, when the kernel is built.
 
 Arrays are rule-major inside the kernel, (M, ..., N) with N inputs last, so every step is a
-vectorised operation over the batch.
+vectorised operation over the batch. Batches of _MATMUL_BELOW and more take the prefix sums
+row by row (O(M) per end); smaller ones, where numpy's per-call cost dominates, one matrix
+product with the candidate sets (O(M^2) per end, fewer calls).
 """
 
 from __future__ import annotations
@@ -34,31 +36,6 @@ def signed_ends(weights_lower: np.ndarray, weights_upper: np.ndarray) -> np.ndar
     return np.concatenate([weights_lower, -weights_upper], axis=1).T
 
 
-def prefix_candidates(
-    f_lower: np.ndarray, spread: np.ndarray, ends: np.ndarray, orders: np.ndarray
-) -> np.ndarray:
-    """Every candidate's signed value (M, E, N), for firings ``f_lower``, ``spread`` (M, N).
-
-    ``ends`` (E, M) are the signed weights of each end, ``orders`` their ascending orders,
-    ``spread`` is f_upper - f_lower. Candidate c adds the spread of the first c+1 rules of the
-    order to the all-lower sums: numerator and denominator are prefix sums.
-    """
-    n_rules = ends.shape[1]
-    n = f_lower.shape[1]
-    den = np.take(spread, orders.T, axis=0)  # (M, E, N): spread in each end's order
-    num = den * np.take_along_axis(ends, orders, axis=1).T[:, :, None]
-    num[0] += ends @ f_lower
-    den[0] += f_lower.sum(axis=0)
-    if n < _MATMUL_BELOW:
-        np.cumsum(num, axis=0, out=num)
-        np.cumsum(den, axis=0, out=den)
-    else:  # row-wise adds over the batch: far faster than cumsum along axis 0
-        for c in range(1, n_rules):
-            np.add(num[c], num[c - 1], out=num[c])
-            np.add(den[c], den[c - 1], out=den[c])
-    return np.divide(num, den, out=num)
-
-
 @dataclass(frozen=True, eq=False)
 class SwitchKernel:
     """Exact type reduction for fixed consequent weights (M, n_outputs).
@@ -68,6 +45,7 @@ class SwitchKernel:
 
     ends: np.ndarray  # (E, M) signed weights of each end
     orders: np.ndarray  # (E, M) ascending rule order of each end
+    sorted_ends: np.ndarray  # (M, E, 1) the signed weights in that order, rule-major
     matrix: np.ndarray  # (2 M E, 2 M): candidate numerators, then denominators, from [f_lo; f_hi]
     n_outputs: int
 
@@ -85,29 +63,51 @@ class SwitchKernel:
         numerators = np.concatenate([weights * (1.0 - high), weights * high], axis=1)
         denominators = np.concatenate([1.0 - high, high], axis=1)
         matrix = np.concatenate([numerators, denominators])
-        for array in (ends, orders, matrix):
+        sorted_ends = np.take_along_axis(ends, orders, axis=1).T[:, :, None].copy()
+        for array in (ends, orders, sorted_ends, matrix):
             array.setflags(write=False)
-        return cls(ends, orders, matrix, n_outputs)
+        return cls(ends, orders, sorted_ends, matrix, n_outputs)
 
     def candidates(self, firing: np.ndarray) -> np.ndarray:
         """Every candidate's signed value (M, E, N) for firing intervals ``firing`` (2, M, N).
 
-        Denominators are at least the sum of the lower firings, which RuleGrid.firing scales
-        to at least 1: no candidate divides by zero.
+        Denominators are at least the sum of the lower firings, which RuleGrid keeps positive
+        (its coverage check): no candidate divides by zero.
         """
         n_ends, n_rules = self.ends.shape
         n = firing.shape[2]
-        if n >= _MATMUL_BELOW:
-            return prefix_candidates(firing[0], firing[1] - firing[0], self.ends, self.orders)
         sums = self.matrix @ firing.reshape(2 * n_rules, n)
         half = n_rules * n_ends
         return (sums[:half] / sums[half:]).reshape(n_rules, n_ends, n)
 
     def interval(self, firing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Type-reduced interval ends (y_l, y_r), each (n_outputs, N)."""
-        best = self.candidates(firing).min(axis=0)
+        best = (
+            self._prefix_minimum(firing)
+            if firing.shape[2] >= _MATMUL_BELOW
+            else self.candidates(firing).min(axis=0)
+        )
         n = self.n_outputs
         return best[:n], -best[n:]
+
+    def _prefix_minimum(self, firing: np.ndarray) -> np.ndarray:
+        """The minimum over the candidates (E, N), walking them in order: candidate c adds the
+        spread of rule c of each end's order to running sums that start from the all-lower
+        firing. Rows of (E, N) stay in cache, which a (M, E, N) candidate array does not."""
+        f_lower = firing[0]
+        spread = firing[1] - f_lower
+        num = self.ends @ f_lower  # (E, N)
+        den = np.repeat(f_lower.sum(axis=0)[None], num.shape[0], axis=0)
+        row, ratio = np.empty_like(num), np.empty_like(num)
+        best = np.full_like(num, np.inf)
+        for c in range(self.orders.shape[1]):
+            np.take(spread, self.orders[:, c], axis=0, out=row, mode="clip")
+            den += row
+            row *= self.sorted_ends[c]
+            num += row
+            np.divide(num, den, out=ratio)
+            np.minimum(best, ratio, out=best)
+        return best
 
     def switch_sets(self, firing: np.ndarray) -> np.ndarray:
         """Which rules fire at their upper bound at each end's optimum, bool (N, E, M).

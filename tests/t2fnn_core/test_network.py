@@ -155,8 +155,8 @@ def test_outside_the_universe_saturates_at_the_edge() -> None:
 
 
 def test_far_from_every_set_fires_finitely() -> None:
-    """Firings are scaled, so a model whose sets sit far from part of its universe still
-    gives a finite, exact output there (no underflow to 0/0)."""
+    """A model whose sets sit far from part of its universe (10 lower sigmas, the most the
+    coverage check allows) still gives a finite, exact output there (no 0/0)."""
     inputs = tuple(
         InputSets(
             n, ("a", "b"), np.array([-1.0, 1.0]), np.full(2, 0.1), np.full(2, 0.2), (-2.0, 2.0)
@@ -194,9 +194,8 @@ def test_minimum_tnorm() -> None:
     ]
     ref_lo = np.array([min(mu_lo[0][i], mu_lo[1][j]) for i, j in model.rules.rule_sets])
     ref_hi = np.array([min(mu_hi[0][i], mu_hi[1][j]) for i, j in model.rules.rule_sets])
-    scale = ref_lo.max()  # firings come scaled so that the largest lower one is 1
-    np.testing.assert_allclose(f_lo[0] * scale, ref_lo, rtol=1e-12)
-    np.testing.assert_allclose(f_hi[0] * scale, ref_hi, rtol=1e-12)
+    np.testing.assert_allclose(f_lo[0], ref_lo, rtol=1e-12)
+    np.testing.assert_allclose(f_hi[0], ref_hi, rtol=1e-12)
     lo, hi = brute_force_interval(
         ref_lo, ref_hi, model.weights_lower[:, 0], model.weights_upper[:, 0]
     )
