@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test lint demo bench clean
+.PHONY: venv test lint demo bench results clean
 
 venv: $(STAMP)
 
@@ -12,6 +12,7 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	$(PY) -m leveling_controller.ament
 	touch $(STAMP)
 
 lint: venv
@@ -27,6 +28,12 @@ demo: venv
 # One BLAS thread: the speed targets are per core.
 bench: venv
 	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
+
+# The paper's protocol, the payload sweep and docs/results.md (a few minutes on 2 cores).
+results: venv
+	$(VENV)/bin/leveling-experiment paper --out out/paper
+	$(VENV)/bin/leveling-experiment sweep --out out/sweep
+	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
