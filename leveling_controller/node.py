@@ -86,6 +86,7 @@ class LevelingControllerNode(Node):
         self._joint_pos_m: np.ndarray | None = None
         self._joint_time_s = -math.inf
         self._bad_joint_states = 0
+        self._received = {"samples": 0, "joint_states": 0}
         self._last_target_m: np.ndarray | None = None
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
@@ -186,10 +187,12 @@ class LevelingControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_inclination(self, msg: Vector3Stamped) -> None:
+        self._received["samples"] += 1
         theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
         self.policy.add_sample(self._now_s(), theta_deg)
 
     def _on_joints(self, msg: JointState) -> None:
+        self._received["joint_states"] += 1
         names = list(msg.name)
         try:
             pos = np.array([msg.position[names.index(j)] for j in JOINTS], dtype=float)
@@ -257,6 +260,8 @@ class LevelingControllerNode(Node):
             "u_mm": _fmt(decision.u_mm),
             "unit_pos_m": _fmt(self._joint_pos_m),
             "last_target_m": _fmt(self._last_target_m),
+            "samples_received": str(self._received["samples"]),
+            "joint_states_received": str(self._received["joint_states"]),
             "rejected_samples": str(self.policy.rejected_samples),
             "bad_joint_states": str(self._bad_joint_states),
         }
@@ -283,7 +288,11 @@ def main(args: list[str] | None = None) -> None:
 
     Exits with code 2 and a one-line reason on stderr when the model or a parameter is bad.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # rcl's own error type is private: bad --ros-args
+        print(f"leveling_controller: cannot start: {error}".splitlines()[0], file=sys.stderr)
+        sys.exit(2)
     node = None
     try:
         try:
