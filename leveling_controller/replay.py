@@ -22,7 +22,9 @@ the node took it):
 * Ticks. rcl's timer: the first at one period after the start (sim time starts at 0), the
   next one period later, skipping whole periods the clock jumped over; a sim-time tick
   reads the /clock value that made it due. In wall mode the grid's phase comes from the
-  controller's /diagnostics stamps (its clock at a tick).
+  controller's /diagnostics stamps (its clock at a tick); a tick's time is its diagnostics
+  stamp, else its first publication's log time, else its grid point (approximate: a wall
+  timer fires late by a varying amount).
 * Ties. An angle sample or joint state received at the same sim time as a tick may have
   been taken before or after the tick (executor order). Messages logged after the tick's
   own publications were certainly taken after it; for the rest a convention applies, and
@@ -405,13 +407,22 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     for k in range(k0, (last - phase_ns) // period_ns + 1):
         t = k * period_ns + phase_ns
         ticks[t] = _Tick(t)
-    grid = sorted(ticks)
     unmatched = 0
+    stamps: dict[int, int] = {}
     for e in events:
         if e.kind in ("command", "output", "diag"):
+            # A wall timer fires a little after its grid point: the nearest one is its own.
             when = e.stamp_ns if e.kind == "diag" else e.log_ns
-            unmatched += not _attach(_latest(ticks, grid, when), e)
-    return _Timeline("wall", inputs, [ticks[t] for t in grid], unmatched)
+            grid_ns = round((when - phase_ns) / period_ns) * period_ns + phase_ns
+            unmatched += not _attach(ticks.get(grid_ns), e)
+            if e.kind == "diag":
+                stamps.setdefault(grid_ns, e.stamp_ns)
+    # The node read its clock at the tick: exactly the diagnostics stamp where there is one,
+    # else just before its first publication; a tick that published nothing keeps its grid
+    # point (the grid's phase is the mean of the stamps, so it includes the mean lateness).
+    for grid_ns, tick in ticks.items():
+        tick.t_ns = stamps.get(grid_ns, tick.published_log_ns or grid_ns)
+    return _Timeline("wall", inputs, sorted(ticks.values(), key=lambda t: t.t_ns), unmatched)
 
 
 def _latest(ticks: dict[int, _Tick], grid: list[int], t_ns: int) -> _Tick | None:
