@@ -17,8 +17,10 @@ the node took it):
 
 * Clock. ``sim``: the node ran with use_sim_time; its time at any moment is the latest
   /clock logged before it (log time is the receive time, so log order is publication
-  order). ``wall``: the node's time is the message's log time. ``auto`` picks ``sim`` when
-  the bag has /clock and the controller's /diagnostics stamps follow it.
+  order); a bag without /clock takes it from the joint-state stamps (the rig stamps them
+  with the sim time it publishes). ``wall``: the node's time is the message's log time.
+  ``auto`` picks ``sim`` when the controller's /diagnostics stamps follow that sim clock
+  rather than the wall clock (without diagnostics: when the bag has /clock).
 * Ticks. rcl's timer: the first at one period after the start (sim time starts at 0), the
   next one period later, skipping whole periods the clock jumped over; a sim-time tick
   reads the /clock value that made it due. In wall mode the grid's phase comes from the
@@ -333,13 +335,27 @@ class _Timeline:
     unmatched: int
 
 
+def _with_clock(events: Sequence[Event]) -> list[Event]:
+    """The events with /clock; a bag without it gets it from the joint-state stamps.
+
+    The rig stamps its joint states with the sim time it just published on /clock, so a
+    /clock event just before each joint state is what the controller saw.
+    """
+    if any(e.kind == "clock" for e in events):
+        return list(events)
+    out: list[Event] = []
+    for e in events:
+        if e.kind == "joints" and e.stamp_ns:
+            out.append(Event("clock", e.log_ns, e.stamp_ns))
+        out.append(e)
+    return out
+
+
 def _detect_clock(events: Sequence[Event]) -> str:
-    clocks = [e for e in events if e.kind == "clock"]
-    if not clocks:
-        return "wall"
+    clocks = [e for e in _with_clock(events) if e.kind == "clock"]
     diags = [e for e in events if e.kind == "diag"]
     if not diags:
-        return "sim"
+        return "sim" if any(e.kind == "clock" for e in events) else "wall"
     # The controller stamps its diagnostics with its own clock: sim time or the wall clock.
     near_wall = sum(
         abs(e.stamp_ns - e.log_ns) < abs(e.stamp_ns - _clock_at(clocks, e)) for e in diags
@@ -365,8 +381,9 @@ def _rcl_next(next_ns: int, now_ns: int, period_ns: int) -> int:
 
 
 def _sim_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
+    events = _with_clock(events)
     if not any(e.kind == "clock" for e in events):
-        raise ReplayError("clock sim needs /clock in the bag (the node's sim time)")
+        raise ReplayError("clock sim needs /clock or stamped /rig/joint_states (sim time)")
     now_ns, next_ns = 0, period_ns
     inputs: list[_Input] = []
     ticks: dict[int, _Tick] = {}
@@ -473,10 +490,10 @@ def _schedule(
 
 
 def _before(inp: _Input, tick: _Tick, sample_tie: str, joint_tie: str) -> bool:
+    if tick.published_log_ns is not None and inp.log_ns > tick.published_log_ns:
+        return False  # published after the tick's own publications: taken after the tick
     if inp.t_ns != tick.t_ns:
         return inp.t_ns < tick.t_ns
-    if tick.published_log_ns is not None and inp.log_ns > tick.published_log_ns:
-        return False
     return (sample_tie if inp.kind == "inclination" else joint_tie) == "before"
 
 

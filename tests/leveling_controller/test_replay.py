@@ -18,7 +18,6 @@ from leveling_controller.bag.reader import BagReader
 from leveling_controller.bag.writer import BagWriter
 from leveling_controller.policy import load_inverse_model
 from leveling_controller.replay import (
-    ReplayError,
     ReplayOptions,
     ReplayResult,
     read_events,
@@ -188,10 +187,15 @@ def test_bad_bags_give_one_line_and_exit_1(
     assert "\n" not in err and "Traceback" not in err
 
 
-def test_clock_sim_needs_clock(recorded_bag: Path, tmp_path: Path) -> None:
+def test_without_clock_the_joint_state_stamps_give_the_sim_clock(
+    recorded_bag: Path, same_model: ReplayResult, tmp_path: Path
+) -> None:
     bag = _copy_without(recorded_bag, tmp_path / "noclock", {"/clock"})
-    with pytest.raises(ReplayError, match="needs /clock"):
-        replay_bag(bag, load_inverse_model("", "t2fnn"), ReplayOptions(clock="sim"))
+    s = replay_bag(bag, load_inverse_model("", "t2fnn")).summary
+    assert s.clock == "sim"
+    assert s == same_model.summary
+    wall = replay_bag(bag, load_inverse_model("", "t2fnn"), ReplayOptions(clock="wall")).summary
+    assert wall.unmatched_recorded > 0  # the wall clock is the wrong one for this run
 
 
 @pytest.mark.parametrize(
