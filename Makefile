@@ -23,7 +23,7 @@ test: lint
 	$(PY) -m pytest -q
 
 demo: venv
-	$(PY) -m t2fnn_core.demo
+	$(PY) -m leveling_controller.demo
 
 # One BLAS thread: the speed targets are per core.
 bench: venv
