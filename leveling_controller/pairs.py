@@ -34,6 +34,7 @@ import csv
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -274,35 +275,51 @@ def read_bag_series(
         BagError: the bag cannot be read.
         PairsError: a topic is missing or its messages are not what the rig publishes.
     """
+    from leveling_controller.bag.errors import BagError
     from leveling_controller.bag.reader import BagReader
 
     with BagReader(path) as bag:
-        for topic, kind in ((angle_topic, "angle"), (joint_topic, "joint-state")):
+        for topic, kind, wanted in (
+            (angle_topic, "angle", "geometry_msgs/msg/Vector3Stamped"),
+            (joint_topic, "joint-state", "sensor_msgs/msg/JointState"),
+        ):
             if topic not in bag.topics:
                 raise PairsError(f"{path}: no {kind} topic {topic} (topics: {sorted(bag.topics)})")
+            if bag.topics[topic].type != wanted:
+                raise PairsError(f"{path}: {topic} is {bag.topics[topic].type}, expected {wanted}")
         t0 = bag.start_ns
-        at, theta, jt, pos, vel = [], [], [], [], []
-        index: tuple[int, int] | None = None
-        for m, msg in bag.decoded([angle_topic, joint_topic]):
-            t = (m.log_time_ns - t0) * 1e-9
-            if m.topic == angle_topic:
-                at.append(t)
-                theta.append((msg.vector.x, msg.vector.y))
-                continue
-            if index is None:
-                names = list(msg.name)
-                if "unit_x" not in names or "unit_y" not in names:
-                    raise PairsError(f"{path}: {joint_topic} names {names}, need unit_x, unit_y")
-                index = (names.index("unit_x"), names.index("unit_y"))
-            jt.append(t)
-            pos.append([msg.position[k] for k in index])
-            has_vel = len(msg.velocity) == len(msg.position)
-            vel.append([msg.velocity[k] for k in index] if has_vel else [np.nan, np.nan])
+        at, theta, jt, joint_rows = [], [], [], []
+        try:
+            for m, msg in bag.decoded([angle_topic, joint_topic]):
+                t = (m.log_time_ns - t0) * 1e-9
+                if m.topic == angle_topic:
+                    at.append(t)
+                    theta.append((msg.vector.x, msg.vector.y))
+                else:
+                    jt.append(t)
+                    joint_rows.append(_joint_row(msg, path, joint_topic))
+        except (BagError, PairsError):
+            raise
+        except Exception as exc:  # the CDR of a damaged message: whatever the decoder raises
+            raise PairsError(f"{path}: a message cannot be decoded ({exc})") from None
     if len(at) < 2 or len(jt) < 2:
         raise PairsError(f"{path}: too few messages on {angle_topic} or {joint_topic}")
     angles = AngleSeries(np.array(at), np.degrees(np.array(theta)))
-    joints = JointSeries(np.array(jt), np.array(pos, float), np.array(vel, float))
+    rows = np.array(joint_rows, float)
+    joints = JointSeries(np.array(jt), rows[:, :2], rows[:, 2:])
     return angles, joints
+
+
+def _joint_row(msg: Any, path: Path, topic: str) -> list[float]:
+    """[pos_x, pos_y, vel_x, vel_y] of one JointState; velocities NaN when it has none."""
+    names = list(msg.name)
+    try:
+        k = (names.index("unit_x"), names.index("unit_y"))
+        pos = [msg.position[k[0]], msg.position[k[1]]]
+    except (ValueError, IndexError):
+        raise PairsError(f"{path}: {topic} has names {names}, need unit_x and unit_y") from None
+    vel = [msg.velocity[i] for i in k] if len(msg.velocity) == len(names) else [np.nan] * 2
+    return [*pos, *vel]
 
 
 def write_pairs_csv(path: Path, extraction: Extraction) -> None:
