@@ -68,29 +68,32 @@ def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: in
 
 
 def _step_regressor(
-    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, n_out: int
+    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, sign: np.ndarray
 ) -> np.ndarray:
     """q (n_out, 2M) for one sample (firings (M,)) with switch points from the weights ``w``.
 
     The per-step form of the prediction kernel's candidates (type_reduction.py): the weights
     change at every ILSE step, so each end's order is sorted afresh and the candidates are
-    prefix sums along it; the minimum picks the switch point.
+    prefix sums along it; the first minimum picks the switch point, as in the kernel.
+    ``sign`` (2M,) is +1 on the lower and -1 on the upper weights: every end becomes a left
+    end of its signed weights, rows [lower of output 0, upper of output 0, lower of 1, ...].
     """
     n_rules = f_lower.size
-    ends = np.concatenate((w[:, :n_rules], -w[:, n_rules:]))  # signed ends (E, M)
+    ends = (w * sign).reshape(-1, n_rules)  # signed ends (E, M)
     order = np.argsort(ends, axis=1)
-    rows = np.arange(ends.shape[0])[:, None]
     spread_sorted = spread[order]
-    num = np.cumsum(spread_sorted * ends[rows, order], axis=1)
+    num = np.cumsum(spread_sorted * ends[_ROWS[: ends.shape[0]], order], axis=1)
     num += (ends @ f_lower)[:, None]
     den = np.cumsum(spread_sorted, axis=1)
     den += f_lower.sum()
     best = (num / den).argmin(axis=1)
-    high = np.empty(ends.shape, dtype=bool)
-    high[rows, order] = np.arange(n_rules) <= best[:, None]
+    high = np.argsort(order, axis=1) <= best[:, None]  # rank <= switch point
     g = f_lower + spread * high  # g for left ends, h for right ends (eqs 9-10)
     g *= 0.5 / g.sum(axis=1, keepdims=True)
-    return np.concatenate((g[:n_out], g[n_out:]), axis=1)
+    return g.reshape(w.shape)
+
+
+_ROWS = np.arange(64)[:, None]  # row indices for fancy indexing (E <= 64 ends)
 
 
 def train_ilse(
@@ -151,6 +154,7 @@ def train_ilse(
     start = model.with_weights(w[:, :n_rules].T, w[:, n_rules:].T)
     f_lower, f_upper = model.firing_interval(theta)  # (N, M)
     spread = f_upper - f_lower
+    sign = np.concatenate([np.ones(n_rules), -np.ones(n_rules)])
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
     cov = np.repeat(np.eye(size)[None] * p0, n_out, axis=0)  # (n_out, 2M, 2M)
     steps = passes * n_samples
@@ -167,7 +171,7 @@ def train_ilse(
             if fixed_q is not None:
                 q = fixed_q[i]
             else:
-                q = _step_regressor(f_lower[i], spread[i], w, n_out)
+                q = _step_regressor(f_lower[i], spread[i], w, sign)
             for z in range(n_out):
                 max_diag[step, z], repaired_cov = _rls_update(
                     cov[z], w[z], q[z], u[i, z], forgetting, p_max
