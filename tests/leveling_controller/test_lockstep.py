@@ -10,11 +10,15 @@ import pytest
 from angle_sensor_sim.model import InclinometerParams
 from cable_rig_sim.physics import RigParams
 from leveling_controller.lockstep import EpisodeConfig, run_episode, settling_time_s
-from leveling_controller.policy import State
+from leveling_controller.policy import DEFAULT_MODEL_PATH, State, load_inverse_model
 from t2fnn_core import paper_model
 
 PAPER_STARTS_DEG = [(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)]
-MODELS = {"t2fnn": paper_model(), "t1fnn": paper_model().to_t1()}
+MODELS = {"paper t2fnn": paper_model(), "paper t1fnn": paper_model().to_t1()}
+if DEFAULT_MODEL_PATH.exists():  # the shipped trained model, the node's default
+    MODELS |= {
+        f"shipped {n}": load_inverse_model(DEFAULT_MODEL_PATH, n) for n in ("t2fnn", "t1fnn")
+    }
 
 
 def test_settling_time_is_the_start_of_the_final_stay_in_the_band():
