@@ -150,7 +150,7 @@ def progress_line(series: Series, t0_s: float) -> str:
     )
 
 
-def plot(series: Series, t0_s: float, settle_s: float, path: Path) -> None:
+def plot(series: Series, t0_s: float, settle_s: float, path: Path, title: str) -> None:
     """theta(t) and u(t) (unit positions and targets), time since enable."""
     import matplotlib
 
@@ -174,7 +174,7 @@ def plot(series: Series, t0_s: float, settle_s: float, path: Path) -> None:
         ax_t.axvline(settle_s, color="green", ls=":", label=f"settled {settle_s:.1f} s")
     ax_t.set_ylabel("theta (deg)")
     ax_t.legend(loc="upper right", fontsize=8)
-    ax_t.set_title("T2FNN inverse control from (5.8, 2.7) deg")
+    ax_t.set_title(title)
     tu, ux, uy = cols(series.units)
     ax_u.plot(tu, ux, color="tab:green", lw=1.6, label="u_x position")
     ax_u.plot(tu, uy, color="tab:red", lw=1.6, label="u_y position")
@@ -326,7 +326,9 @@ def _supervise(args: argparse.Namespace, children: list[Child], stop: _Stop, sta
                 next_show = now + (0.2 if tty else 2.0)
         if tty:
             print()
-        return _report(series, t0_s, args.output_dir / f"leveling_{stamp}.png", bag_path, writer)
+        png = args.output_dir / f"leveling_{stamp}.png"
+        title = f"{args.network} inverse control from ({args.tilt[0]:g}, {args.tilt[1]:g}) deg"
+        return _report(series, t0_s, png, title, bag_path, writer)
     finally:
         if recorder is not None and writer is not None:
             recorder.destroy()
@@ -353,7 +355,7 @@ def _abort(stop: _Stop, dead: Child | None, why: str) -> int:
     return 1
 
 
-def _report(series: Series, t0_s: float, png: Path, bag: Path, writer: Any) -> int:
+def _report(series: Series, t0_s: float, png: Path, title: str, bag: Path, writer: Any) -> int:
     true = np.array(series.true, dtype=float).reshape(-1, 3)
     meas = np.array(series.measured, dtype=float).reshape(-1, 3)
     after = true[:, 0] >= t0_s
@@ -370,7 +372,7 @@ def _report(series: Series, t0_s: float, png: Path, bag: Path, writer: Any) -> i
         f"({meas[-1, 1]:+.2f}, {meas[-1, 2]:+.2f}) deg; units ({units[0]:+.1f}, "
         f"{units[1]:+.1f}) mm; state {series.state}"
     )
-    plot(series, t0_s, settle, png)
+    plot(series, t0_s, settle, png, title)
     print(f"plot: {png}" + (f"  bag: {bag} ({sum(writer.counts.values())} msgs)" if writer else ""))
     return 0 if settle <= DEADLINE_S else 1
 
