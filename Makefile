@@ -33,7 +33,8 @@ bench: venv
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep
-	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --out docs/results.md
+	$(VENV)/bin/leveling-experiment noise --out out/noise
+	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --noise out/noise --out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

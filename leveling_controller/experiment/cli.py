@@ -10,7 +10,7 @@ from pathlib import Path
 
 from t2fnn_core import ModelFileError
 
-from . import paper, plots, sweep
+from . import noise, paper, plots, sweep
 from .runs import RunResult, run_all
 
 
@@ -102,10 +102,38 @@ def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -
     return doc
 
 
+def run_noise(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    results = run_all(noise.noise_specs(seed, model_path), jobs, "noise")
+    rows = noise.summarise(results)
+    doc = {
+        "protocol": "noise",
+        "seed": seed,
+        "model_path": model_path or "default",
+        "wall_s": time.monotonic() - start,
+        "runs": [_run_record(r) for r in results],
+        "summary": rows,
+    }
+    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    lines = [
+        "| sensor noise (deg) | network | levelled in 20 s | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
+        "|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['noise_std_deg']} | {plots.LABELS[row['network']]} | {row['levelled_within_20_s']} of {row['runs']} | "
+            f"{row['mean_std_deg']:.4f} | {row['mean_abs_tilt_after_10_s_deg']:.4f} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return doc
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("paper", "sweep"):
+    for name in ("paper", "sweep", "noise"):
         p = sub.add_parser(name)
         p.add_argument("--out", type=Path, required=True, help="output directory")
         p.add_argument("--seed", type=int, default=1)
@@ -120,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     report = sub.add_parser("report", help="write docs/results.md from paper and sweep outputs")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
+    report.add_argument("--noise", type=Path, default=None, help="output of `noise` (optional)")
     report.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = parser.parse_args(argv)
     try:
@@ -127,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.runs < 2:
                 parser.error("--runs must be at least 2 (the STD needs two runs)")
             run_paper(args.out, args.seed, args.jobs, args.model, args.runs)
+        elif args.command == "noise":
+            run_noise(args.out, args.seed, args.jobs, args.model)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
@@ -134,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .report import write_report
 
-            write_report(args.paper, args.sweep, args.out)
+            write_report(args.paper, args.sweep, args.out, args.noise)
     except (ModelFileError, OSError, ValueError) as error:
         print(f"leveling-experiment: {error}", file=sys.stderr)
         return 1

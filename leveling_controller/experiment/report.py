@@ -36,7 +36,9 @@ def _sign_agreement(trained: IT2FNN, paper: IT2FNN) -> tuple[float, float]:
     return float(same.mean()), float(np.median(np.abs(mid_t[cells]) / np.abs(mid_p[cells])))
 
 
-def write_report(paper_dir: Path, sweep_dir: Path, out: Path) -> None:
+def write_report(
+    paper_dir: Path, sweep_dir: Path, out: Path, noise_dir: Path | None = None
+) -> None:
     paper = json.loads((paper_dir / "results.json").read_text())
     sweep = json.loads((sweep_dir / "results.json").read_text())
     figures = out.parent / "figures"
@@ -127,6 +129,8 @@ def write_report(paper_dir: Path, sweep_dir: Path, out: Path) -> None:
             f"{_f(s['max_settle_s'])} | {_f(s['median_excess_over_floor_s'])} |"
         )
     lines += ["", "![sweep](figures/sweep_settling.png)", ""]
+    if noise_dir is not None:
+        lines += _noise_section(json.loads((noise_dir / "results.json").read_text()))
     model = load_model(DEFAULT_MODEL_PATH) if DEFAULT_MODEL_PATH.exists() else None
     lines += ["## The trained model against Tables 1 and 2", ""]
     if isinstance(model, IT2FNN):
@@ -146,6 +150,33 @@ def write_report(paper_dir: Path, sweep_dir: Path, out: Path) -> None:
         lines += ["No trained model is shipped yet: the runs above use the paper preset.", ""]
     lines += _discussion(ps, ss, ratio)
     out.write_text("\n".join(lines) + "\n")
+
+
+def _noise_section(doc: dict) -> list[str]:
+    """Consistency under sensor noise beyond the inclinometer's 0.03 deg."""
+    lines = [
+        "## Sensor noise beyond the spec",
+        "",
+        "The paper credits the T2FNN with consistency under sensor error. Start (5.8, 2.7) deg, "
+        "eight paired runs per noise level and network:",
+        "",
+        "| sensor noise (deg) | network | levelled within 20 s | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
+        "|---|---|---|---|---|",
+    ]
+    rows = doc["summary"]
+    for row in rows:
+        lines.append(
+            f"| {row['noise_std_deg']} | {LABELS[row['network']]} | {row['levelled_within_20_s']} of {row['runs']} | "
+            f"{row['mean_std_deg']:.4f} | {row['mean_abs_tilt_after_10_s_deg']:.4f} |"
+        )
+    ratios = []
+    for level in sorted({row["noise_std_deg"] for row in rows}):
+        by_net = {
+            row["network"]: row["mean_std_deg"] for row in rows if row["noise_std_deg"] == level
+        }
+        ratios.append(f"{by_net['t2fnn'] / by_net['t1fnn']:.2f} at {level} deg")
+    lines += ["", "T2FNN / T1FNN across-run STD: " + ", ".join(ratios) + ".", ""]
+    return lines
 
 
 def _discussion(ps: dict, ss: dict, std_ratio: float) -> list[str]:

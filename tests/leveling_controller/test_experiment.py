@@ -136,3 +136,47 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert (
         err.startswith("leveling-experiment:") and "no such model file" in err and "\n" not in err
     )
+
+
+def test_noise_protocol_pairs_seeds_and_summarises_per_level() -> None:
+    from leveling_controller.experiment.noise import NOISE_LEVELS_DEG, RUNS, noise_specs
+    from leveling_controller.experiment.noise import summarise as noise_summary
+
+    specs = noise_specs(seed=2)
+    assert len(specs) == len(NOISE_LEVELS_DEG) * RUNS * 2
+    for level in NOISE_LEVELS_DEG:
+        seeds = {
+            s.controller: sorted(
+                x.seed for x in specs if x.noise_std_deg == level and x.controller == s.controller
+            )
+            for s in specs
+        }
+        assert seeds["t2fnn"] == seeds["t1fnn"]
+    theta = np.ones((300, 2)) * 0.05
+    results = []
+    for spec in specs:
+        t = np.arange(300) * 0.1
+        results.append(
+            RunResult(
+                spec,
+                6.0,
+                6.0,
+                (0.05, 0.05),
+                5.0,
+                t,
+                theta + 0.01 * (spec.seed % 3),
+                np.zeros_like(theta),
+            )
+        )
+    rows = noise_summary(results)
+    assert len(rows) == 2 * len(NOISE_LEVELS_DEG)
+    assert all(r["levelled_within_20_s"] == RUNS for r in rows)
+    assert rows[0]["mean_abs_tilt_after_10_s_deg"] == pytest.approx(
+        np.mean(
+            [
+                0.05 + 0.01 * (s.seed % 3)
+                for s in specs
+                if s.controller == "t2fnn" and s.noise_std_deg == 0.03
+            ]
+        )
+    )
