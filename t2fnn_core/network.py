@@ -26,7 +26,7 @@ TNorm = Literal["product", "minimum"]
 # above 1e-304, a normal float: no firing sum underflows to zero and no ratio becomes 0/0.
 MAX_REACH_SIGMAS = 10.0
 MAX_INPUTS = 14
-_CHUNK = 4096  # inputs per block: keeps the (M, E, N) candidate array in cache
+_CHUNK = 4096  # inputs per block: per-call cost amortised, running sums still in cache
 
 
 def as_input_batch(theta_deg: object, n_inputs: int) -> tuple[np.ndarray, bool]:
