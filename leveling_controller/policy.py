@@ -40,6 +40,7 @@ __all__ = [
     "Decision",
     "InverseModel",
     "LevelingPolicy",
+    "MovingAverage",
     "PolicyConfig",
     "State",
     "load_inverse_model",
@@ -133,7 +134,7 @@ class Decision:
     saturated: bool = False
 
 
-class _MovingAverage:
+class MovingAverage:
     """Mean of the samples in (t - window, t]; warm once it has covered ``warmup_s``."""
 
     def __init__(self, window_s: float, warmup_s: float) -> None:
@@ -172,7 +173,7 @@ class LevelingPolicy:
     ) -> None:
         self.model = model
         self.config = config or PolicyConfig()
-        self._filter = _MovingAverage(self.config.filter_window_s, self.config.warmup_s)
+        self._filter = MovingAverage(self.config.filter_window_s, self.config.warmup_s)
         # A levelled payload needs no change: a model's output at zero tilt is a bias that
         # would only move the equilibrium (the paper preset's is (-0.6, 0.2) mm, 0.08 deg).
         lower, upper = model.predict_interval(np.zeros(2))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leveling_controller.policy import Decision, State, _MovingAverage
+from leveling_controller.policy import Decision, MovingAverage, State
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class CrossedPI:
 
     def __init__(self, config: PIConfig | None = None) -> None:
         self.config = config or PIConfig()
-        self._filter = _MovingAverage(self.config.filter_window_s, self.config.filter_window_s)
+        self._filter = MovingAverage(self.config.filter_window_s, self.config.filter_window_s)
         self._integral_mm: np.ndarray | None = None
         self._last_s: float | None = None
         self._state = State.HOLD
