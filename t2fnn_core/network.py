@@ -10,6 +10,7 @@ and theta_y in set j.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -128,8 +129,66 @@ class RuleGrid:
         return np.exp(log_f, out=log_f)
 
 
+class _Network:
+    """What both networks share: the rule base, shapes, firing over batches, model files.
+
+    Subclasses are frozen dataclasses with ``rules``, ``output_names`` and ``metadata`` fields
+    and the set widths ``_sigmas`` their firing uses.
+    """
+
+    rules: RuleGrid
+    output_names: tuple[str, ...]
+    metadata: dict[str, Any]
+    _sigmas: list[np.ndarray]
+
+    @property
+    def inputs(self) -> tuple[InputSets, ...]:
+        return self.rules.inputs
+
+    @property
+    def n_rules(self) -> int:
+        return self.rules.n_rules
+
+    @property
+    def n_outputs(self) -> int:
+        return len(self.output_names)
+
+    @cached_property
+    def _coef(self) -> np.ndarray:
+        return self.rules.log_coefficients(self._sigmas)
+
+    def firing(self, theta: np.ndarray) -> np.ndarray:
+        """Firing strengths (bands, M, N) of validated inputs (N, n_inputs)."""
+        return self.rules.firing(theta, self._sigmas, self._coef)
+
+    def _per_block(
+        self, theta_deg: object, rows: int, layer: Callable[[np.ndarray], np.ndarray]
+    ) -> tuple[np.ndarray, bool]:
+        """``layer(firing)`` -> (rows, n) over blocks of the inputs; returns (rows, N), single?"""
+        theta, single = as_input_batch(theta_deg, len(self.inputs))
+        if theta.shape[0] <= _CHUNK:  # the common case, and the latency path
+            return layer(self.firing(theta)), single
+        out = np.empty((rows, theta.shape[0]))
+        for start in range(0, theta.shape[0], _CHUNK):
+            block = slice(start, start + _CHUNK)
+            out[:, block] = layer(self.firing(theta[block]))
+        return out, single
+
+    def save(self, path: str | Path) -> None:
+        from .model_file import save_model
+
+        save_model(self, path)  # type: ignore[arg-type]
+
+    @classmethod
+    def load(cls, path: str | Path) -> Any:
+        """Read a model file of this kind (ModelFileError otherwise)."""
+        from .model_file import load_model
+
+        return load_model(path, cls)  # type: ignore[type-var]
+
+
 @dataclass(frozen=True, eq=False)
-class IT2FNN:
+class IT2FNN(_Network):
     """Interval type-2 fuzzy neural network with interval consequent weights (eq 2), in mm."""
 
     rules: RuleGrid
@@ -147,28 +206,12 @@ class IT2FNN:
         object.__setattr__(self, "weights_upper", upper)
         object.__setattr__(self, "output_names", tuple(self.output_names))
 
-    @property
-    def inputs(self) -> tuple[InputSets, ...]:
-        return self.rules.inputs
-
-    @property
-    def n_rules(self) -> int:
-        return self.rules.n_rules
-
-    @property
-    def n_outputs(self) -> int:
-        return len(self.output_names)
-
     @cached_property
-    def _sigmas(self) -> list[np.ndarray]:
+    def _sigmas(self) -> list[np.ndarray]:  # type: ignore[override]
         return [
             np.concatenate([s.sigma_lower_deg for s in self.inputs]),
             np.concatenate([s.sigma_upper_deg for s in self.inputs]),
         ]
-
-    @cached_property
-    def _coef(self) -> np.ndarray:
-        return self.rules.log_coefficients(self._sigmas)
 
     @cached_property
     def kernel(self) -> SwitchKernel:
@@ -177,21 +220,14 @@ class IT2FNN:
     def firing_interval(self, theta_deg: object) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper firing strengths (N, M) of the rules (eqs 6-7)."""
         theta, _ = as_input_batch(theta_deg, len(self.inputs))
-        f = self.rules.firing(theta, self._sigmas, self._coef)
+        f = self.firing(theta)
         return f[0].T, f[1].T
 
     def predict_interval(self, theta_deg: object) -> tuple[np.ndarray, np.ndarray]:
         """Type-reduced interval ends [u_lower, u_upper] in mm, each shaped like the output."""
-        theta, single = as_input_batch(theta_deg, len(self.inputs))
-        if theta.shape[0] <= _CHUNK:
-            lower, upper = self.kernel.interval(self.rules.firing(theta, self._sigmas, self._coef))
-            return (lower[:, 0], upper[:, 0]) if single else (lower.T, upper.T)
-        lower = np.empty((self.n_outputs, theta.shape[0]))
-        upper = np.empty_like(lower)
-        for start in range(0, theta.shape[0], _CHUNK):
-            block = slice(start, start + _CHUNK)
-            f = self.rules.firing(theta[block], self._sigmas, self._coef)
-            lower[:, block], upper[:, block] = self.kernel.interval(f)
+        n = self.n_outputs
+        best, single = self._per_block(theta_deg, 2 * n, self.kernel.signed_minimum)
+        lower, upper = best[:n], -best[n:]
         return (lower[:, 0], upper[:, 0]) if single else (lower.T, upper.T)
 
     def predict(self, theta_deg: object) -> np.ndarray:
@@ -226,20 +262,9 @@ class IT2FNN:
             dict(self.metadata),
         )
 
-    def save(self, path: str | Path) -> None:
-        from .model_file import save_model
-
-        save_model(self, path)
-
-    @staticmethod
-    def load(path: str | Path) -> IT2FNN:
-        from .model_file import load_model
-
-        return load_model(path, IT2FNN)
-
 
 @dataclass(frozen=True, eq=False)
-class T1FNN:
+class T1FNN(_Network):
     """Type-1 fuzzy neural network: crisp weights, sets of width ``sigma_upper_deg``."""
 
     rules: RuleGrid
@@ -256,56 +281,27 @@ class T1FNN:
         )
         object.__setattr__(self, "output_names", tuple(self.output_names))
 
-    @property
-    def inputs(self) -> tuple[InputSets, ...]:
-        return self.rules.inputs
-
-    @property
-    def n_rules(self) -> int:
-        return self.rules.n_rules
-
-    @property
-    def n_outputs(self) -> int:
-        return len(self.output_names)
-
     @cached_property
-    def _sigmas(self) -> list[np.ndarray]:
+    def _sigmas(self) -> list[np.ndarray]:  # type: ignore[override]
         return [np.concatenate([s.sigma_upper_deg for s in self.inputs])]
-
-    @cached_property
-    def _coef(self) -> np.ndarray:
-        return self.rules.log_coefficients(self._sigmas)
 
     @cached_property
     def _weights_and_ones(self) -> np.ndarray:
         return np.concatenate([self.weights.T, np.ones((1, self.n_rules))])
 
+    def _centroid(self, firing: np.ndarray) -> np.ndarray:
+        sums = self._weights_and_ones @ firing[0]  # (n_outputs + 1, N)
+        return sums[:-1] / sums[-1]
+
     def predict(self, theta_deg: object) -> np.ndarray:
         """Crisp output, mm: the firing-weighted average of the rule weights."""
-        theta, single = as_input_batch(theta_deg, len(self.inputs))
-        u = np.empty((self.n_outputs, theta.shape[0]))
-        for start in range(0, theta.shape[0], _CHUNK):
-            block = slice(start, start + _CHUNK)
-            f = self.rules.firing(theta[block], self._sigmas, self._coef)[0]  # (M, N)
-            sums = self._weights_and_ones @ f  # (n_outputs + 1, N)
-            u[:, block] = sums[:-1] / sums[-1]
+        u, single = self._per_block(theta_deg, self.n_outputs, self._centroid)
         return u[:, 0] if single else u.T
 
     def predict_interval(self, theta_deg: object) -> tuple[np.ndarray, np.ndarray]:
         """A type-1 network's interval is a point: (u, u), so both networks share one API."""
         u = self.predict(theta_deg)
         return u, u.copy()
-
-    def save(self, path: str | Path) -> None:
-        from .model_file import save_model
-
-        save_model(self, path)
-
-    @staticmethod
-    def load(path: str | Path) -> T1FNN:
-        from .model_file import load_model
-
-        return load_model(path, T1FNN)
 
 
 def _max_reach(sets: InputSets) -> float:

@@ -53,7 +53,7 @@ def regressors(model: IT2FNN, theta_deg: object, switch_from: IT2FNN | None = No
     """q_z for every sample and output, (N, n_outputs, 2M), with the switch points of
     ``switch_from``'s weights (default: the model's own)."""
     theta, _ = as_input_batch(theta_deg, len(model.inputs))
-    firing = model.rules.firing(theta, model._sigmas, model._coef)  # (2, M, N)
+    firing = model.firing(theta)  # (2, M, N)
     high = (switch_from or model).kernel.switch_sets(firing)  # (N, E, M)
     return _q(firing[0].T, firing[1].T, high, model.n_outputs)
 

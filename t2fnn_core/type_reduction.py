@@ -80,13 +80,15 @@ class SwitchKernel:
         half = n_rules * n_ends
         return (sums[:half] / sums[half:]).reshape(n_rules, n_ends, n)
 
+    def signed_minimum(self, firing: np.ndarray) -> np.ndarray:
+        """The optimum of every signed end (E, N): [y_l of each output; -y_r of each]."""
+        if firing.shape[2] >= _MATMUL_BELOW:
+            return self._prefix_minimum(firing)
+        return self.candidates(firing).min(axis=0)
+
     def interval(self, firing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Type-reduced interval ends (y_l, y_r), each (n_outputs, N)."""
-        best = (
-            self._prefix_minimum(firing)
-            if firing.shape[2] >= _MATMUL_BELOW
-            else self.candidates(firing).min(axis=0)
-        )
+        best = self.signed_minimum(firing)
         n = self.n_outputs
         return best[:n], -best[n:]
 

@@ -71,8 +71,9 @@ def main() -> None:
     model = paper_model()
     rng = np.random.default_rng(0)
     one = np.array([1.3, -2.1])
-    single = median_us(lambda: model.predict(one), 5000)
-    single_base = median_us(lambda: baseline_predict(model, one), 2000)
+    # best of several blocks: one block's median can sit in a burst of other load
+    single = min(median_us(lambda: model.predict(one), 1000) for _ in range(7))
+    single_base = min(median_us(lambda: baseline_predict(model, one), 300) for _ in range(7))
     print(
         f"predict, one input:   {single:8.1f} us median   baseline {single_base:8.1f} us"
         f"   speed-up {single_base / single:5.1f}x   (target <= 15 us)"
