@@ -11,7 +11,7 @@ from pathlib import Path
 from t2fnn_core import ModelFileError
 
 from . import noise, paper, plots, sweep
-from .runs import RunResult, run_all
+from .runs import RunResult, RunSpec, run_all
 
 
 def _run_record(r: RunResult) -> dict[str, object]:
@@ -39,94 +39,94 @@ def _fmt(value: object, digits: int = 2) -> str:
     )
 
 
+def _run_protocol(
+    name: str, out: Path, specs: list[RunSpec], jobs: int | None, **fields: object
+) -> tuple[list[RunResult], dict[str, object]]:
+    """Run specs in parallel; the results.json document without its summary yet."""
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    results = run_all(specs, jobs, name)
+    doc = {
+        "protocol": name,
+        **fields,
+        "wall_s": time.monotonic() - start,
+        "runs": [_run_record(r) for r in results],
+    }
+    return results, doc
+
+
+def _write(out: Path, doc: dict[str, object], header: str, rows: list[str]) -> None:
+    """results.json and a Markdown table (results.md, also printed)."""
+    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    columns = header.count("|") - 1
+    table = "\n".join([header, "|---" * columns + "|", *rows])
+    (out / "results.md").write_text(table + "\n")
+    print(table)
+
+
 def run_paper(
     out: Path, seed: int, jobs: int | None, model_path: str, runs: int = paper.RUNS_PER_START
 ) -> dict[str, object]:
-    out.mkdir(parents=True, exist_ok=True)
-    start = time.monotonic()
-    results = run_all(paper.paper_specs(seed, model_path, runs), jobs, "paper")
-    summary = paper.summarise(results)
-    doc = {
-        "protocol": "paper",
-        "seed": seed,
-        "model_path": model_path or "default",
-        "wall_s": time.monotonic() - start,
-        "runs": [_run_record(r) for r in results],
-        "summary": summary,
-    }
-    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    specs = paper.paper_specs(seed, model_path, runs)
+    results, doc = _run_protocol(
+        "paper", out, specs, jobs, seed=seed, model_path=model_path or "default"
+    )
+    summary = doc["summary"] = paper.summarise(results)
     for i, start_deg in enumerate(paper.PAPER_STARTS_DEG):
         plots.fig7(results, start_deg, out / f"fig7_start{i}.png")
         plots.fig8(results, start_deg, out / f"fig8_start{i}.png")
-    lines = [
-        "| network | runs | levelled in 20 s | mean settle (s) | max settle (s) | mean STD (deg) | travel floor (s) |",
-        "|---|---|---|---|---|---|---|",
+    rows = [
+        f"| {plots.LABELS[network]} | {s['runs']} | {s['levelled_within_20_s']} | {_fmt(s['mean_settle_s'])} | "
+        f"{_fmt(s['max_settle_s'])} | {_fmt(s['mean_std_deg'], 4)} | {_fmt(s['mean_travel_floor_s'])} |"
+        for network, s in summary.items()
     ]
-    for network, s in summary.items():
-        lines.append(
-            f"| {plots.LABELS[network]} | {s['runs']} | {s['levelled_within_20_s']} | {_fmt(s['mean_settle_s'])} | "
-            f"{_fmt(s['max_settle_s'])} | {_fmt(s['mean_std_deg'], 4)} | {_fmt(s['mean_travel_floor_s'])} |"
-        )
-    (out / "results.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    _write(
+        out,
+        doc,
+        "| network | runs | levelled in 20 s | mean settle (s) | max settle (s) | mean STD (deg) | travel floor (s) |",
+        rows,
+    )
     return doc
 
 
 def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
-    out.mkdir(parents=True, exist_ok=True)
-    start = time.monotonic()
-    results = run_all(sweep.sweep_specs(n, seed, model_path), jobs, "sweep")
-    summary = sweep.summarise(results)
-    doc = {
-        "protocol": "sweep",
-        "seed": seed,
-        "payloads": n,
-        "model_path": model_path or "default",
-        "wall_s": time.monotonic() - start,
-        "runs": [_run_record(r) for r in results],
-        "summary": summary,
-    }
-    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
+    specs = sweep.sweep_specs(n, seed, model_path)
+    results, doc = _run_protocol(
+        "sweep", out, specs, jobs, seed=seed, payloads=n, model_path=model_path or "default"
+    )
+    summary = doc["summary"] = sweep.summarise(results)
     plots.sweep_figure(results, out / "sweep_settling.png")
-    lines = [
-        "| controller | payloads | success in 20 s | median settle (s) | p90 (s) | max (s) | median excess over floor (s) |",
-        "|---|---|---|---|---|---|---|",
+    rows = [
+        f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {_fmt(s['median_settle_s'])} | "
+        f"{_fmt(s['p90_settle_s'])} | {_fmt(s['max_settle_s'])} | {_fmt(s['median_excess_over_floor_s'])} |"
+        for controller, s in summary.items()
     ]
-    for controller, s in summary.items():
-        lines.append(
-            f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {_fmt(s['median_settle_s'])} | "
-            f"{_fmt(s['p90_settle_s'])} | {_fmt(s['max_settle_s'])} | {_fmt(s['median_excess_over_floor_s'])} |"
-        )
-    (out / "results.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    _write(
+        out,
+        doc,
+        "| controller | payloads | success in 20 s | median settle (s) | p90 (s) | max (s) | median excess over floor (s) |",
+        rows,
+    )
     return doc
 
 
 def run_noise(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
-    out.mkdir(parents=True, exist_ok=True)
-    start = time.monotonic()
-    results = run_all(noise.noise_specs(seed, model_path), jobs, "noise")
-    rows = noise.summarise(results)
-    doc = {
-        "protocol": "noise",
-        "seed": seed,
-        "model_path": model_path or "default",
-        "wall_s": time.monotonic() - start,
-        "runs": [_run_record(r) for r in results],
-        "summary": rows,
-    }
-    (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
-    lines = [
-        "| sensor noise (deg) | network | levelled in 20 s | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
-        "|---|---|---|---|---|",
+    specs = noise.noise_specs(seed, model_path)
+    results, doc = _run_protocol(
+        "noise", out, specs, jobs, seed=seed, model_path=model_path or "default"
+    )
+    summary = doc["summary"] = noise.summarise(results)
+    rows = [
+        f"| {row['noise_std_deg']} | {plots.LABELS[row['network']]} | {row['levelled_within_20_s']} of {row['runs']} | "
+        f"{row['mean_std_deg']:.4f} | {row['mean_abs_tilt_after_10_s_deg']:.4f} |"
+        for row in summary
     ]
-    for row in rows:
-        lines.append(
-            f"| {row['noise_std_deg']} | {plots.LABELS[row['network']]} | {row['levelled_within_20_s']} of {row['runs']} | "
-            f"{row['mean_std_deg']:.4f} | {row['mean_abs_tilt_after_10_s_deg']:.4f} |"
-        )
-    (out / "results.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    _write(
+        out,
+        doc,
+        "| sensor noise (deg) | network | levelled in 20 s | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
+        rows,
+    )
     return doc
 
 
