@@ -19,24 +19,17 @@ from . import schema
 from .cli import run_cli
 from .errors import BagError
 from .reader import BagReader
-from .topic import Topic
+from .topic import Topic, keep_last_qos
 
 _SLICE_S = 0.05  # longest uninterrupted sleep: how quickly a stop request is noticed
 
 
 def replay_qos(topic: Topic, depth: int = 100) -> Any:
     """The publisher QoS for a recorded topic: what its publishers offered when recorded."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
     offered = topic.offered_qos
     reliable = all(q.get("reliability") != "best_effort" for q in offered)
     latched = bool(offered) and all(q.get("durability") == "transient_local" for q in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
+    return keep_last_qos(depth, reliable=reliable, latched=latched)
 
 
 class Player:

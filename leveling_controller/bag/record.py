@@ -22,7 +22,7 @@ from typing import Any
 from . import schema
 from .cli import run_cli
 from .errors import BagError
-from .topic import Topic
+from .topic import Topic, keep_last_qos
 from .writer import COMPRESSIONS, BagWriter
 
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
@@ -42,16 +42,11 @@ def adapted_qos(offered: Sequence[Any], depth: int) -> Any:
     Reliable only when every publisher is reliable (a reliable subscription gets nothing from
     a best-effort publisher); transient-local only when every publisher offers it.
     """
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
+    return keep_last_qos(depth, reliable=reliable, latched=latched)
 
 
 class Recorder:

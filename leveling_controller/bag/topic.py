@@ -19,3 +19,15 @@ class Topic(NamedTuple):
     type: str
     offered_qos: tuple[dict[str, Any], ...] = ()
     type_hash: str = ""
+
+
+def keep_last_qos(depth: int, *, reliable: bool, latched: bool) -> Any:
+    """A keep-last QoS profile: the one shape both the recorder and the player build."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
