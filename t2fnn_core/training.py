@@ -172,11 +172,8 @@ def train_ilse(
                 q = fixed_q[i]
             else:
                 q = _step_regressor(f_lower[i], spread[i], w, sign)
-            for z in range(n_out):
-                max_diag[step, z], repaired_cov = _rls_update(
-                    cov[z], w[z], q[z], u[i, z], forgetting, p_max
-                )
-                repairs += repaired_cov
+            max_diag[step], mended = _rls_update(cov, w, q, u[i], forgetting, p_max)
+            repairs += mended
             step += 1
             history[step] = w
             if step % every == 0 and step % n_samples != 0:
@@ -248,30 +245,31 @@ def solve_batch_ls(
 
 
 def _rls_update(
-    cov: np.ndarray, w: np.ndarray, q: np.ndarray, u: float, forgetting: float, p_max: float
-) -> tuple[float, bool]:
-    """One output's RLS step (eqs 15-17 with forgetting and the wind-up bound), in place.
+    cov: np.ndarray, w: np.ndarray, q: np.ndarray, u: np.ndarray, forgetting: float, p_max: float
+) -> tuple[np.ndarray, bool]:
+    """One RLS step of every output (eqs 15-17 with forgetting and the wind-up bound), in place.
 
-    Returns the largest diagonal of the new covariance and whether definiteness had to be
-    mended. 2-D BLAS calls (np.dot) on purpose: numpy's batched matmul and broadcast outer
-    products are several times slower at this size.
+    ``cov`` (n_out, d, d), ``w`` and ``q`` (n_out, d), ``u`` (n_out,). Returns the largest
+    diagonal of each new covariance and whether definiteness had to be mended. Few, batched
+    numpy calls: at this size each call's overhead costs more than its arithmetic.
     """
-    pq = cov.dot(q)
-    gain = 1.0 / (forgetting + float(q.dot(pq)))
-    k = pq * gain
-    w += k * (u - float(q.dot(w)))
-    cov -= np.dot(k[:, None], pq[None, :])
-    diag = np.diagonal(cov)  # a view: follows cov's updates
+    q_col = q[:, :, None]
+    pq = cov @ q_col  # (n_out, d, 1)
+    k = pq / (forgetting + q[:, None, :] @ pq)
+    w += k[:, :, 0] * (u - (q * w).sum(axis=1))[:, None]
+    cov -= k * pq.transpose(0, 2, 1)
+    diag = np.diagonal(cov, axis1=1, axis2=2)  # a view: follows cov's updates
     mended = False
     if forgetting < 1.0:
         cov *= 1.0 / forgetting
         if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
-            cov[:] = _nearest_definite(cov, p_max)
+            for z in range(cov.shape[0]):
+                cov[z] = _nearest_definite(cov[z], p_max)
             mended = True
         elif diag.max() > p_max:
             scale = np.sqrt(np.minimum(1.0, p_max / diag))
-            cov *= scale[:, None] * scale[None, :]
-    return float(diag.max()), mended
+            cov *= scale[:, :, None] * scale[:, None, :]
+    return diag.max(axis=1), mended
 
 
 def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
