@@ -29,12 +29,14 @@ demo: venv
 bench: venv
 	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
 
-# The paper's protocol, the payload sweep and docs/results.md (a few minutes on 2 cores).
+# The paper's protocol, the payload sweep, the noise studies and docs/results.md (about 5 minutes).
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep
 	$(VENV)/bin/leveling-experiment noise --out out/noise
-	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --noise out/noise --out docs/results.md
+	$(VENV)/bin/leveling-experiment training-noise --out out/training_noise
+	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --noise out/noise \
+		--training-noise out/training_noise --out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

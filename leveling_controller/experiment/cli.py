@@ -10,7 +10,7 @@ from pathlib import Path
 
 from t2fnn_core import ModelFileError
 
-from . import noise, paper, plots, sweep
+from . import noise, paper, plots, sweep, training_noise
 from .runs import RunResult, RunSpec, run_all
 
 
@@ -130,15 +130,37 @@ def run_noise(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[s
     return doc
 
 
+def run_training_noise(out: Path, seed: int, jobs: int | None) -> dict[str, object]:
+    models = training_noise.train_models(out, seed, jobs)
+    results, doc = _run_protocol(
+        "training-noise", out, training_noise.specs(models, seed), jobs, seed=seed, models=models
+    )
+    summary = doc["summary"] = training_noise.summarise(models, results)
+    rows = [
+        f"| {row['tolerance_deg'][0]}-{row['tolerance_deg'][1]} | {row['pair_noise_rms_mm']:.1f} | {plots.LABELS[row['network']]} | "
+        f"{row['levelled_within_20_s']} of {row['runs']} | {_fmt(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} | "
+        f"{row['mean_abs_tilt_after_10_s_deg']:.4f} |"
+        for row in summary
+    ]
+    _write(
+        out,
+        doc,
+        "| operator tolerance (deg) | pair noise RMS (mm) | network | levelled in 20 s | mean settle (s) | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
+        rows,
+    )
+    return doc
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("paper", "sweep", "noise"):
+    for name in ("paper", "sweep", "noise", "training-noise"):
         p = sub.add_parser(name)
         p.add_argument("--out", type=Path, required=True, help="output directory")
         p.add_argument("--seed", type=int, default=1)
         p.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
-        p.add_argument("--model", default="", help="model file (default: the shipped model)")
+        if name != "training-noise":
+            p.add_argument("--model", default="", help="model file (default: the shipped model)")
         if name == "sweep":
             p.add_argument("--payloads", type=int, default=100)
         else:
@@ -149,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
     report.add_argument("--noise", type=Path, default=None, help="output of `noise` (optional)")
+    report.add_argument(
+        "--training-noise", type=Path, default=None, help="output of `training-noise` (optional)"
+    )
     report.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = parser.parse_args(argv)
     try:
@@ -156,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.runs < 2:
                 parser.error("--runs must be at least 2 (the STD needs two runs)")
             run_paper(args.out, args.seed, args.jobs, args.model, args.runs)
+        elif args.command == "training-noise":
+            run_training_noise(args.out, args.seed, args.jobs)
         elif args.command == "noise":
             run_noise(args.out, args.seed, args.jobs, args.model)
         elif args.command == "sweep":
@@ -165,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .report import write_report
 
-            write_report(args.paper, args.sweep, args.out, args.noise)
+            write_report(args.paper, args.sweep, args.out, args.noise, args.training_noise)
     except (ModelFileError, OSError, ValueError) as error:
         print(f"leveling-experiment: {error}", file=sys.stderr)
         return 1

@@ -37,7 +37,11 @@ def _sign_agreement(trained: IT2FNN, paper: IT2FNN) -> tuple[float, float]:
 
 
 def write_report(
-    paper_dir: Path, sweep_dir: Path, out: Path, noise_dir: Path | None = None
+    paper_dir: Path,
+    sweep_dir: Path,
+    out: Path,
+    noise_dir: Path | None = None,
+    training_noise_dir: Path | None = None,
 ) -> None:
     paper = json.loads((paper_dir / "results.json").read_text())
     sweep = json.loads((sweep_dir / "results.json").read_text())
@@ -131,6 +135,10 @@ def write_report(
     lines += ["", "![sweep](figures/sweep_settling.png)", ""]
     if noise_dir is not None:
         lines += _noise_section(json.loads((noise_dir / "results.json").read_text()))
+    if training_noise_dir is not None:
+        lines += _training_noise_section(
+            json.loads((training_noise_dir / "results.json").read_text())
+        )
     model = load_model(DEFAULT_MODEL_PATH) if DEFAULT_MODEL_PATH.exists() else None
     lines += ["## The trained model against Tables 1 and 2", ""]
     if isinstance(model, IT2FNN):
@@ -176,6 +184,40 @@ def _noise_section(doc: dict) -> list[str]:
         }
         ratios.append(f"{by_net['t2fnn'] / by_net['t1fnn']:.2f} at {level} deg")
     lines += ["", "T2FNN / T1FNN across-run STD: " + ", ".join(ratios) + ".", ""]
+    return lines
+
+
+def _training_noise_section(doc: dict) -> list[str]:
+    """Consistency when the training pairs come from sloppier operators."""
+    lines = [
+        "## Noisy training data",
+        "",
+        "The paper's third uncertainty is its training data, from manual adjustment. One "
+        "session per operator tolerance (how far from level the operator stops; the shipped "
+        "session uses 0.1-0.3 deg), an IT2FNN trained by ILSE as in the paper on its pairs, "
+        "then the model and its T1 counterpart from (5.8, 2.7) deg, eight paired runs each "
+        "(`leveling-experiment training-noise`):",
+        "",
+        "| operator tolerance (deg) | pairs | pair noise RMS (mm) | network | levelled within 20 s | mean settling (s) | across-run STD (deg) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    rows = doc["summary"]
+    for row in rows:
+        tol = row["tolerance_deg"]
+        lines.append(
+            f"| {tol[0]}-{tol[1]} | {row['pairs']} | {row['pair_noise_rms_mm']:.1f} | {LABELS[row['network']]} | "
+            f"{row['levelled_within_20_s']} of {row['runs']} | {_f(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} |"
+        )
+    ratios = []
+    for tol in {tuple(row["tolerance_deg"]) for row in rows}:
+        by_net = {
+            row["network"]: row["mean_std_deg"]
+            for row in rows
+            if tuple(row["tolerance_deg"]) == tol
+        }
+        ratios.append((tol, by_net["t2fnn"] / by_net["t1fnn"]))
+    text = ", ".join(f"{r:.2f} at {t[0]}-{t[1]} deg" for t, r in sorted(ratios))
+    lines += ["", f"T2FNN / T1FNN across-run STD: {text}.", ""]
     return lines
 
 

@@ -180,3 +180,20 @@ def test_noise_protocol_pairs_seeds_and_summarises_per_level() -> None:
             ]
         )
     )
+
+
+def test_training_noise_trains_one_model_per_tolerance(tmp_path: Path, monkeypatch) -> None:
+    from leveling_controller.experiment import training_noise
+    from t2fnn_core import IT2FNN
+
+    monkeypatch.setattr(training_noise, "TOLERANCES_DEG", ((0.1, 0.3), (0.6, 1.5)))
+    monkeypatch.setattr(training_noise, "ADJUSTMENTS", 6)
+    monkeypatch.setattr(training_noise, "RUNS", 2)
+    assert main(["training-noise", "--out", str(tmp_path), "--jobs", "2"]) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert [m["pairs"] for m in doc["models"]] == [6, 6]
+    sloppy, careful = doc["models"][1], doc["models"][0]
+    assert sloppy["pair_noise_rms_mm"] > careful["pair_noise_rms_mm"]  # wider tolerance, noisier u
+    for m in doc["models"]:
+        assert IT2FNN.load(m["model_path"]).metadata["training"]["samples"] == 6
+    assert len(doc["runs"]) == 2 * 2 * 2 and len(doc["summary"]) == 4
