@@ -60,9 +60,9 @@ _LEVELS = {
 _TUNING = {
     "step_fraction": ("fraction of the network's change commanded ahead of the units", 1e-3, 1.0),
     "filter_window_s": ("moving-average window over the angle samples, s", 0.01, 10.0),
-    "warmup_s": ("samples needed (s) before the first decision after start or HOLD", 0.0, 10.0),
-    "level_enter_deg": ("LEVEL when the averaged |theta| is below this on both axes", 0.0, 6.0),
-    "level_exit_deg": ("back to LEVELING when the averaged |theta| exceeds this", 0.0, 6.0),
+    "warmup_s": ("samples needed (s) before the first decision after start or HOLD", 1e-3, 10.0),
+    "level_enter_deg": ("LEVEL when the averaged |theta| is below this on both axes", 1e-3, 6.0),
+    "level_exit_deg": ("back to LEVELING when the averaged |theta| exceeds this", 1e-3, 6.0),
     "fault_limit_deg": ("FAULT when the averaged |theta| exceeds this (network universe)", 0.1, 30),
     "spike_limit_deg": ("FAULT at once on a single sample beyond this", 0.1, 90.0),
     "sample_timeout_s": ("HOLD when no angle sample arrived for this long, s", 0.01, 60.0),

@@ -125,6 +125,30 @@ def test_nan_is_rejected_out_of_range_faults_and_enable_re_arms(loop: Loop) -> N
     assert_commands_safe(loop)
 
 
+def test_a_spike_while_the_units_move_faults_and_stops_them_where_they_are(loop: Loop) -> None:
+    """FAULT from LEVELING (sensor on, units moving): a stop command at the current position
+    follows at once, and the units brake to rest instead of running on to the target."""
+    loop.advance(2.0)
+    assert loop.state() == "LEVELING"
+    moving = np.abs(np.diff(np.array(loop.unit_pos_m[-10:]), axis=0)).max()
+    assert moving > 1e-5  # about 10 mm/s x 10 ms
+    n_before = len(loop.commands)
+    loop.inject((12.0, 0.0))  # beyond spike_limit_deg: no real tilt of this rig reads so
+    loop.advance(0.1)
+    assert loop.state() == "FAULT"
+    assert len(loop.commands) == n_before + 1, "FAULT must send one stop command"
+    stop = np.array(loop.commands[n_before])
+    at_trip = np.array(loop.unit_pos_m[-10])
+    assert np.abs(stop - at_trip).max() < 2e-4  # the position then, not the old target
+    loop.advance(2.0)
+    assert len(loop.commands) == n_before + 1  # and nothing after it while latched
+    rest = np.array(loop.unit_pos_m[-100:])
+    assert np.ptp(rest, axis=0).max() < 1e-9
+    # braking at 0.1 m/s^2 from 10 mm/s takes 0.5 mm at the most
+    assert np.abs(rest[-1] - stop).max() < 1e-3
+    assert_commands_safe(loop)
+
+
 def test_parameters_are_validated_and_tuning_applies_at_run_time(loop: Loop) -> None:
     from rclpy.parameter import Parameter
 
