@@ -5,7 +5,7 @@ The output of every interval end is linear in the weights once the switch points
 recursive least squares over the samples, with the switch points (and so q) taken from the
 current weights at each step, one covariance per output.
 
-Two choices the paper leaves open, and what we do:
+Three things the paper leaves open, and what we do:
 
 * Forgetting. Eq 16 as printed has no 1/lambda, which would make lambda a mere gain factor;
   we use the standard RLS with exponential forgetting that the cited ILSE (Nelles, Jang)
@@ -68,7 +68,7 @@ def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: in
 
 
 def _step_regressor(
-    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, sign: np.ndarray
+    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, sign: np.ndarray, rows: np.ndarray
 ) -> np.ndarray:
     """q (n_out, 2M) for one sample (firings (M,)) with switch points from the weights ``w``.
 
@@ -76,13 +76,14 @@ def _step_regressor(
     change at every ILSE step, so each end's order is sorted afresh and the candidates are
     prefix sums along it; the first minimum picks the switch point, as in the kernel.
     ``sign`` (2M,) is +1 on the lower and -1 on the upper weights: every end becomes a left
-    end of its signed weights, rows [lower of output 0, upper of output 0, lower of 1, ...].
+    end of its signed weights, rows [lower of output 0, upper of output 0, lower of 1, ...];
+    ``rows`` is np.arange(E)[:, None], made once by the caller.
     """
     n_rules = f_lower.size
     ends = (w * sign).reshape(-1, n_rules)  # signed ends (E, M)
     order = np.argsort(ends, axis=1)
     spread_sorted = spread[order]
-    num = np.cumsum(spread_sorted * ends[_ROWS[: ends.shape[0]], order], axis=1)
+    num = np.cumsum(spread_sorted * ends[rows, order], axis=1)
     num += (ends @ f_lower)[:, None]
     den = np.cumsum(spread_sorted, axis=1)
     den += f_lower.sum()
@@ -91,9 +92,6 @@ def _step_regressor(
     g = f_lower + spread * high  # g for left ends, h for right ends (eqs 9-10)
     g *= 0.5 / g.sum(axis=1, keepdims=True)
     return g.reshape(w.shape)
-
-
-_ROWS = np.arange(64)[:, None]  # row indices for fancy indexing (E <= 64 ends)
 
 
 def train_ilse(
@@ -155,6 +153,7 @@ def train_ilse(
     f_lower, f_upper = model.firing_interval(theta)  # (N, M)
     spread = f_upper - f_lower
     sign = np.concatenate([np.ones(n_rules), -np.ones(n_rules)])
+    rows = np.arange(2 * n_out)[:, None]
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
     cov = np.repeat(np.eye(size)[None] * p0, n_out, axis=0)  # (n_out, 2M, 2M)
     steps = passes * n_samples
@@ -171,7 +170,7 @@ def train_ilse(
             if fixed_q is not None:
                 q = fixed_q[i]
             else:
-                q = _step_regressor(f_lower[i], spread[i], w, sign)
+                q = _step_regressor(f_lower[i], spread[i], w, sign, rows)
             max_diag[step], mended = _rls_update(cov, w, q, u[i], forgetting, p_max)
             repairs += mended
             step += 1
