@@ -13,10 +13,12 @@ from functools import cache
 
 import numpy as np
 
-from angle_sensor_sim.model import InclinometerParams
-from cable_rig_sim.physics import RigParams
+from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from cable_rig_sim.physics import CableRig, RigParams
 from leveling_controller.lockstep import EpisodeConfig, run_episode, run_loop
 from leveling_controller.policy import InverseModel, load_inverse_model
+
+from .baseline import CrossedPI
 
 CONTROLLERS = ("t2fnn", "t1fnn", "pi")
 SAMPLE_PERIOD_S = 0.1  # time series kept per run, for figures and the STD of Fig 8
@@ -66,11 +68,6 @@ def run_one(spec: RunSpec) -> RunResult:
     sensor = InclinometerParams(noise_std_deg=spec.noise_std_deg)
     config = EpisodeConfig(rig=rig, sensor=sensor, duration_s=spec.duration_s, seed=spec.seed)
     if spec.controller == "pi":
-        from angle_sensor_sim.model import Inclinometer
-        from cable_rig_sim.physics import CableRig
-
-        from .baseline import CrossedPI
-
         result = run_loop(
             CableRig(rig, seed=spec.seed),
             Inclinometer(sensor, seed=spec.seed),
