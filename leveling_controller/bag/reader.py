@@ -59,17 +59,45 @@ def bag_files(path: Path) -> list[Path]:
         return [path]
     meta = path / FILE_NAME
     if meta.is_file():
-        try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            if info.get("storage_identifier", "mcap") != "mcap":
-                raise BagError(f"{meta}: storage {info['storage_identifier']!r} is not mcap")
-            files = [path / Path(p).name for p in info["relative_file_paths"]]
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            raise BagError(f"{meta}: not a rosbag2 metadata file ({exc!r})") from None
+        files = [path / Path(p).name for p in metadata_file_paths(meta)]
         if missing := [str(f) for f in files if not f.is_file()]:
             raise BagError(f"{meta} lists files that are missing: {', '.join(missing)}")
         return files
     return mcap_files_in(path)
+
+
+def metadata_file_paths(meta: Path) -> list[str]:
+    """The ``relative_file_paths`` of a rosbag2 metadata.yaml, checked to be an mcap bag.
+
+    Raises:
+        BagError: The file cannot be read, is not YAML, or a field has the wrong shape.
+    """
+
+    def bad(why: str) -> BagError:
+        return BagError(f"{meta}: not a rosbag2 metadata file ({why})")
+
+    try:
+        doc = yaml.safe_load(meta.read_text())
+    except UnicodeDecodeError:
+        raise bad("not UTF-8 text") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise bad(f"invalid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
+    except OSError as exc:
+        raise BagError(f"cannot read {meta}: {exc.strerror}") from None
+    if not isinstance(doc, dict) or "rosbag2_bagfile_information" not in doc:
+        raise bad("no rosbag2_bagfile_information")
+    info = doc["rosbag2_bagfile_information"]
+    if not isinstance(info, dict):
+        raise bad("rosbag2_bagfile_information is not a mapping")
+    storage = info.get("storage_identifier", "mcap")
+    if storage != "mcap":
+        raise BagError(f"{meta}: storage {storage!r} is not mcap")
+    paths = info.get("relative_file_paths")
+    if not (isinstance(paths, list) and all(isinstance(p, str) for p in paths)):
+        raise bad("relative_file_paths is not a list of file names")
+    return paths
 
 
 def mcap_files_in(directory: Path) -> list[Path]:

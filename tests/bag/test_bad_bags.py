@@ -75,6 +75,25 @@ def broken_metadata(tmp: Path) -> tuple[Path, str]:
     return bag, "not a rosbag2 metadata file"
 
 
+def metadata_info_not_a_mapping(tmp: Path) -> tuple[Path, str]:
+    bag = _good(tmp / "shape")
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [1]\n")
+    return bag, "rosbag2_bagfile_information is not a mapping"
+
+
+def metadata_paths_not_names(tmp: Path) -> tuple[Path, str]:
+    bag = _good(tmp / "paths")
+    info = "rosbag2_bagfile_information: {storage_identifier: mcap, relative_file_paths: [1]}\n"
+    (bag / "metadata.yaml").write_text(info)
+    return bag, "relative_file_paths is not a list of file names"
+
+
+def metadata_not_a_mapping(tmp: Path) -> tuple[Path, str]:
+    bag = _good(tmp / "list")
+    (bag / "metadata.yaml").write_text("- 1\n- 2\n")
+    return bag, "no rosbag2_bagfile_information"
+
+
 def metadata_lists_missing_file(tmp: Path) -> tuple[Path, str]:
     bag = _good(tmp / "gone")
     (bag / "gone_0.mcap").unlink()
@@ -89,6 +108,9 @@ BAD = [
     empty_dir,
     missing,
     broken_metadata,
+    metadata_info_not_a_mapping,
+    metadata_paths_not_names,
+    metadata_not_a_mapping,
     metadata_lists_missing_file,
 ]
 
