@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from .errors import BagError
 
@@ -20,3 +20,20 @@ def run_cli(prog: str, body: Callable[[], int]) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+
+
+def without_ros_args(prog: str, argv: Sequence[str]) -> list[str]:
+    """The command's own arguments: ``argv`` without ``--ros-args ...``.
+
+    Raises:
+        BagError: The ROS arguments do not parse (rcl's message, without its source lines).
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.utilities import remove_ros_args
+
+    try:
+        return remove_ros_args([prog, *argv])[1:]
+    except _rclpy.RCLInvalidROSArgsError as exc:
+        text = str(exc).removeprefix("Failed to parse ROS arguments: ")
+        message = " ".join(text.split(", at ")[0].split())
+        raise BagError(f"invalid ROS arguments: {message}") from None

@@ -8,6 +8,7 @@ that use_sim_time nodes follow it, and returns when done (or when told to stop).
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import time
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from . import schema
-from .cli import run_cli
+from .cli import run_cli, without_ros_args
 from .errors import BagError
 from .reader import BagReader
 from .topic import Topic, keep_last_qos
@@ -58,8 +59,12 @@ class Player:
         clock_hz: float = 0.0,
         loop: bool = False,
     ) -> None:
-        if rate <= 0:
-            raise BagError(f"rate must be positive, got {rate}")
+        if not (math.isfinite(rate) and rate > 0):
+            raise BagError(f"rate must be a positive number, got {rate}")
+        if not (math.isfinite(start_offset_s) and start_offset_s >= 0):
+            raise BagError(f"start offset must be a number of seconds >= 0, got {start_offset_s}")
+        if not (math.isfinite(clock_hz) and clock_hz >= 0):
+            raise BagError(f"clock rate must be a number of Hz >= 0, got {clock_hz}")
         if unknown := set(topics or ()) - set(bag.topics):
             raise BagError(f"{bag.path} has no topic {', '.join(sorted(unknown))}")
         self.node = node
@@ -71,12 +76,7 @@ class Player:
         self.loop = loop
         remap = remap or {}
         self._publishers = {
-            name: node.create_publisher(
-                schema.message_class(bag.topics[name].type),
-                remap.get(name, name),
-                replay_qos(bag.topics[name]),
-            )
-            for name in self.topics
+            name: self._publisher(bag.topics[name], remap.get(name, name)) for name in self.topics
         }
         self._clock = None
         if self.clock_period_ns:
@@ -85,6 +85,17 @@ class Player:
 
             self._clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
         self.published = 0
+
+    def _publisher(self, topic: Topic, name: str) -> Any:
+        from rclpy.exceptions import NameValidationException
+
+        cls = schema.message_class(topic.type)
+        try:
+            return self.node.create_publisher(cls, name, replay_qos(topic))
+        except NameValidationException as exc:
+            what = topic.name if name == topic.name else f"{topic.name} as {name!r}"
+            why = str(exc).splitlines()[0].rstrip(":")  # the next lines repeat the name
+            raise BagError(f"cannot publish {what}: {why}") from None
 
     def play(self, should_stop: Callable[[], bool] = lambda: False) -> int:
         """Publish until the bag ends (or forever with loop) or `should_stop()`.
@@ -183,9 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _play(argv: list[str]) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
 
-    args = parser().parse_args(remove_ros_args(["bag-play", *argv])[1:])
+    args = parser().parse_args(without_ros_args("bag-play", argv))
     stop: list[int] = []
     with BagReader(args.bag) as bag:
         signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum))

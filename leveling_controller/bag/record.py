@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from . import schema
-from .cli import run_cli
+from .cli import run_cli, without_ros_args
 from .errors import BagError
 from .topic import Topic, keep_last_qos
 from .writer import COMPRESSIONS, BagWriter
@@ -67,8 +67,8 @@ class Recorder:
         writer: BagWriter,
         *,
         topics: Collection[str] = (),
-        regex: str | None = None,
-        exclude: str | None = None,
+        regex: str | re.Pattern[str] | None = None,
+        exclude: str | re.Pattern[str] | None = None,
         depth: int = 1000,
     ) -> None:
         self.node = node
@@ -236,6 +236,13 @@ def _size(text: str) -> int:
     return int(match[1]) * units[match[2].upper()]
 
 
+def _regex(text: str) -> re.Pattern[str]:
+    try:
+        return re.compile(text)
+    except re.error as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a regular expression: {exc}") from None
+
+
 def parser() -> argparse.ArgumentParser:
     """The bag-record command line."""
     p = argparse.ArgumentParser(
@@ -247,8 +254,12 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("topics", nargs="*", help="topic names to record")
     p.add_argument("-a", "--all", action="store_true", help="record all topics (the default)")
-    p.add_argument("-e", "--regex", help="record topics matching this regular expression")
-    p.add_argument("-x", "--exclude", help="do not record topics matching this expression")
+    p.add_argument(
+        "-e", "--regex", type=_regex, help="record topics matching this regular expression"
+    )
+    p.add_argument(
+        "-x", "--exclude", type=_regex, help="do not record topics matching this expression"
+    )
     p.add_argument("-o", "--output", type=Path, help="bag directory (default rosbag2_<time>)")
     p.add_argument("--compression-format", choices=[c for c in COMPRESSIONS if c], default="")
     p.add_argument("--max-bag-size", type=_size, default=0, help="split at this size (bytes)")
@@ -266,30 +277,37 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _record(argv: list[str]) -> int:
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
-    from rclpy.task import Future
-    from rclpy.utilities import remove_ros_args
 
-    args = parser().parse_args(remove_ros_args(["bag-record", *argv])[1:])
+    args = parser().parse_args(without_ros_args("bag-record", argv))
     if args.all and (args.topics or args.regex):
         parser().error("--all excludes topic names and --regex")
     out = args.output or Path(datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+    # Nothing is on disk before writer.open(): a usage or ROS error leaves no half bag.
     writer = BagWriter(
         out,
         compression=args.compression_format,
         max_bag_size=args.max_bag_size,
         max_bag_duration_s=args.max_bag_duration,
     )
-    writer.open()
     rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
-    # The recorder has no parameters; fewer entities make every executor wait cheaper.
-    node = rclpy.create_node("bag_recorder", start_parameter_services=False)
-    stop = Future()
-    stopper = node.create_guard_condition(lambda: stop.set_result(True))
-    # Our own handlers only trigger a guard condition: no exception lands inside a write.
-    signal.signal(signal.SIGINT, lambda _signum, _frame: stopper.trigger())
-    signal.signal(signal.SIGTERM, lambda _signum, _frame: stopper.trigger())
+    try:
+        # The recorder has no parameters; fewer entities make every executor wait cheaper.
+        node = rclpy.create_node("bag_recorder", start_parameter_services=False)
+        try:
+            _record_with(node, writer, args)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    print(f"bag-record: wrote {out} ({sum(writer.counts.values())} messages)", file=sys.stderr)
+    return 0
+
+
+def _record_with(node: Any, writer: BagWriter, args: argparse.Namespace) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.task import Future
+
     recorder = Recorder(
         node,
         writer,
@@ -298,8 +316,14 @@ def _record(argv: list[str]) -> int:
         exclude=args.exclude,
         depth=args.qos_depth,
     )
+    stop = Future()
+    stopper = node.create_guard_condition(lambda: stop.set_result(True))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    # Our own handlers only trigger a guard condition: no exception lands inside a write.
+    signal.signal(signal.SIGINT, lambda _signum, _frame: stopper.trigger())
+    signal.signal(signal.SIGTERM, lambda _signum, _frame: stopper.trigger())
+    writer.open()
     tty = sys.stderr.isatty()
     show = None if args.no_progress else _progress_printer(tty)
     try:
@@ -317,12 +341,8 @@ def _record(argv: list[str]) -> int:
         recorder.destroy()
         writer.close()
         executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
     if show:
         print(file=sys.stderr)
-    print(f"bag-record: wrote {out} ({sum(writer.counts.values())} messages)", file=sys.stderr)
-    return 0
 
 
 def _progress_printer(tty: bool) -> Callable[[str], None]:
