@@ -115,12 +115,28 @@ def test_replay_keeps_recorded_timing(
     assert listener.texts("/t") == [str(i) for i in range(N)]
     times = listener.times("/t")
     expected_ns = PERIOD_NS / rate
+    ideal = [i * expected_ns for i in range(N)]  # send times relative to the first message
+    # These are medians, so a few late wake-ups on a loaded machine (which make one interval
+    # long and the next short) move none of them. A player that ignores timing (intervals
+    # near 0) or plays at the wrong rate (off by 50 % or more) fails each one by far.
+    # 1. The requirement: the median interval within 5 % of the recorded one.
     intervals = [b - a for a, b in itertools.pairwise(times)]
-    # Median interval error: robust to one late wake-up on a loaded machine.
-    median_error = statistics.median(abs(dt - expected_ns) for dt in intervals) / expected_ns
-    span_error = abs((times[-1] - times[0]) - (N - 1) * expected_ns) / ((N - 1) * expected_ns)
-    assert median_error < 0.05, f"median interval error {median_error:.1%} at rate {rate}"
-    assert span_error < 0.05, f"span error {span_error:.1%} at rate {rate}"
+    interval_error = abs(statistics.median(intervals) - expected_ns) / expected_ns
+    assert interval_error < 0.05, f"median interval off by {interval_error:.1%} at rate {rate}"
+    # 2. No drift over the whole second, within the same 5 %. Not the first-to-last span:
+    # one late first or last delivery moves that by its full delay. The Theil-Sen slope
+    # (median over all message pairs) moves only if over a quarter of the messages are late.
+    slopes = [
+        (tb - ta) / (ib - ia)
+        for (ia, ta), (ib, tb) in itertools.combinations(zip(ideal, times, strict=True), 2)
+    ]
+    speed_error = abs(statistics.median(slopes) - 1)
+    assert speed_error < 0.05, f"replay speed off by {speed_error:.1%} at rate {rate}"
+    # 3. Each message in its own slot, not in bursts: the median distance from the recorded
+    # schedule below a quarter interval (measured with 4 busy processes on 2 cores: < 0.16).
+    offset = statistics.median(t - i for t, i in zip(times, ideal, strict=True))
+    lateness = statistics.median(abs(t - i - offset) for t, i in zip(times, ideal, strict=True))
+    assert lateness < expected_ns / 4, f"off schedule by {lateness / 1e6:.1f} ms at rate {rate}"
 
 
 def test_topics_offset_and_remap(ros_context: Any, player_node: Any, bag: Path) -> None:
@@ -166,7 +182,11 @@ def test_loop_and_clock(ros_context: Any, player_node: Any, bag: Path) -> None:
         listener.stop()
     assert listener.texts("/t")[: 2 * N] == [str(i) for i in range(N)] * 2
     clock = [m.clock.sec * 10**9 + m.clock.nanosec for m in listener.messages("/clock")]
-    assert all(T0 <= c <= T0 + N * PERIOD_NS for c in clock)
-    # Bag time runs forward within a pass and goes back once, where the loop starts again.
-    assert sum(b < a for a, b in itertools.pairwise(clock)) == 1
+    # Bag time, not wall time; a late wake-up may publish a little past the last message.
+    assert all(T0 <= c <= T0 + N * PERIOD_NS + 10**9 for c in clock)
+    # Bag time runs forward within a pass and goes back only where the loop starts again:
+    # at least once, and every step back is a jump from the end of the bag to its start.
+    back = [a - b for a, b in itertools.pairwise(clock) if b < a]
+    assert back, "bag time never went back at the loop"
+    assert all(step > (N - 1) * PERIOD_NS / 2 for step in back), back
     assert len(clock) >= 20  # ~50 per pass at 100 Hz over 0.25 s x 2 passes, never fewer than 20
