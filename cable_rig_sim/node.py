@@ -10,6 +10,8 @@ times ``real_time_factor``; with ``wall_timer:=false`` a test or runner calls it
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Collection
 from typing import Any
 
 import numpy as np
@@ -23,6 +25,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,11 +35,16 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from cable_rig_sim import ros_params
+from cable_rig_sim.params import RigParams
 from cable_rig_sim.physics import CableRig
 from cable_rig_sim.statics import StaticsError
 
 STATUS_NAME = "cable_rig_sim: rig"
 _OK, _WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
+_RIG_NAMES = frozenset(name for name, _, _ in ros_params.declarations())
+# What building a rig can raise for parameters that pass RigParams: no CoG gives the
+# initial tilt, the statics do not converge, or the statics table does not fit in memory.
+_BUILD_ERRORS = (ValueError, StaticsError, MemoryError)
 
 
 def stamp_from_seconds(t_s: float) -> Time:
@@ -245,9 +253,10 @@ class CableRigSimNode(Node):
         self._clock_offset_s += self._rig.time_s
         try:
             self._rig = CableRig(ros_params.to_rig_params(self._values()), self._seed())
-        except ValueError as e:  # validated on set, so only a combination can fail here
+        except _BUILD_ERRORS as e:  # validated on set by the same build, so hardly ever
             self._rig.reset()
-            response.success, response.message = False, f"kept the old rig: {e}"
+            response.success, response.message = False, f"kept the old rig: {_why(e)}"
+            self._report(_WARN, f"/rig/reset failed, {response.message}")
             return response
         applied = sorted(self._pending_reset)
         self._pending_reset.clear()
@@ -260,8 +269,7 @@ class CableRigSimNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _values(self, changes: dict[str, Any] | None = None) -> dict[str, Any]:
-        names = [name for name, _, _ in ros_params.declarations()]
-        values = {n: self.get_parameter(n).value for n in names}
+        values = {n: self.get_parameter(n).value for n in _RIG_NAMES}
         values.update(changes or {})
         return values
 
@@ -269,25 +277,40 @@ class CableRigSimNode(Node):
         return int(self.get_parameter("seed").value)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Accept rig values only if the rig a reset builds, and a payload change, build."""
         changes = {p.name: p.value for p in params}
-        rig_names = {name for name, _, _ in ros_params.declarations()}
-        if rig_names & changes.keys():
+        names = _RIG_NAMES & changes.keys()
+        if not names:
+            return SetParametersResult(successful=True)
+        try:
+            new = ros_params.to_rig_params(self._values(changes))
+        except ValueError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        candidates = [new]  # what /rig/reset will build
+        payload = _payload_changes(names, new)
+        if payload:
+            running = self._rig.payload_params(**payload)  # what set_payload builds now
+            if running != new:
+                candidates.append(running)
+        for candidate in candidates:
             try:
-                ros_params.to_rig_params(self._values(changes))
-            except ValueError as e:
-                return SetParametersResult(successful=False, reason=str(e))
+                CableRig(candidate)
+            except _BUILD_ERRORS as e:
+                values = ", ".join(f"{n}={changes[n]!r}" for n in sorted(names))
+                reason = f"rejected {values}: the rig cannot be built: {_why(e)}"
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         names = {p.name for p in params}
         if names & set(ros_params.PAYLOAD_FIELDS):
             new = ros_params.to_rig_params(self._values())
-            # Only what changed: a new weight must not re-solve an initial-tilt CoG.
-            changed = {n: getattr(new, n) for n in names & set(ros_params.PAYLOAD_FIELDS)}
             try:
-                self._rig.set_payload(**changed)
-            except (ValueError, StaticsError) as e:  # validated, so only the solve can fail
-                self._report(DiagnosticStatus.ERROR, f"payload change failed, kept the old: {e}")
+                self._rig.set_payload(**_payload_changes(names, new))
+            except _BUILD_ERRORS as e:  # the same build passed validation, so hardly ever
+                self._report(
+                    DiagnosticStatus.ERROR, f"payload change failed, kept the old: {_why(e)}"
+                )
                 return
             self._report(
                 _OK,
@@ -295,8 +318,7 @@ class CableRigSimNode(Node):
                 f" m, {len(new.added_weights)} added weights; new rest tilt "
                 f"{_fmt(np.degrees(self._rig.rest_tilt_rad))} deg",
             )
-        rig_names = {name for name, _, _ in ros_params.declarations()}
-        self._pending_reset |= (names & rig_names) - set(ros_params.PAYLOAD_FIELDS)
+        self._pending_reset |= (names & _RIG_NAMES) - set(ros_params.PAYLOAD_FIELDS)
         self._pending_reset |= names & {"seed"}
         if "real_time_factor" in names and self._timer is not None:
             self.destroy_timer(self._timer)
@@ -307,16 +329,46 @@ class CableRigSimNode(Node):
         self._timer = self.create_timer(self._dt_s / rtf, self.advance)
 
 
+def _payload_changes(names: Collection[str], new: RigParams) -> dict[str, Any]:
+    """set_payload arguments for the changed payload parameters ``names`` of ``new``.
+
+    Only what changed: a new mass or weight must not re-solve an initial-tilt CoG. A change
+    of ``cog_offset_m`` or ``initial_tilt_deg`` passes both, so the CoG becomes what a reset
+    builds: ``initial_tilt_deg``, when set, overrides the x, y of ``cog_offset_m``.
+    """
+    changed = {n: getattr(new, n) for n in ros_params.PAYLOAD_FIELDS if n in names}
+    if changed.keys() & {"cog_offset_m", "initial_tilt_deg"}:
+        changed["cog_offset_m"] = new.cog_offset_m
+        changed["initial_tilt_deg"] = new.initial_tilt_deg
+    return changed
+
+
+def _why(error: Exception) -> str:
+    """The error's message, or its type when it has none (a bare MemoryError)."""
+    return str(error) or type(error).__name__
+
+
 def _fmt(values: Any) -> str:
     return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``cable-rig-sim``; standard ``--ros-args`` are honoured."""
-    rclpy.init(args=args)
+    """Entry point of ``cable-rig-sim``; standard ``--ros-args`` are honoured.
+
+    Exits with code 2 and a one-line reason on stderr when a parameter is bad.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # rcl's own error type is private: bad --ros-args
+        print(f"cable_rig_sim: cannot start: {error}".splitlines()[0], file=sys.stderr)
+        sys.exit(2)
     node = None
     try:
-        node = CableRigSimNode()
+        try:
+            node = CableRigSimNode()
+        except (*_BUILD_ERRORS, ParameterException) as error:
+            print(f"cable_rig_sim: {_why(error)}".splitlines()[0], file=sys.stderr)
+            sys.exit(2)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -8,6 +8,9 @@ from dataclasses import dataclass, fields
 # Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
 Weight = tuple[float, float, float, float]
 
+# Grid points per axis of the statics table at most: 201 x 201 solve in about 2.5 s.
+MAX_STATICS_GRID_POINTS = 201
+
 
 @dataclass(frozen=True)
 class RigParams:
@@ -94,6 +97,17 @@ class RigParams:
             )
         if self.physics_dt_s > 0.05:
             raise ValueError(f"physics_dt_s must be at most 0.05 s, got {self.physics_dt_s}")
+        if self.statics_grid_points > MAX_STATICS_GRID_POINTS:
+            raise ValueError(
+                f"statics_grid_step_m ({self.statics_grid_step_m}) gives "
+                f"{self.statics_grid_points} grid points per axis over the stroke "
+                f"+-{self.unit_stroke_m} m; at most {MAX_STATICS_GRID_POINTS} are allowed"
+            )
+
+    @property
+    def statics_grid_points(self) -> int:
+        """Grid points per axis of the statics table over the stroke."""
+        return math.ceil(2.0 * self.unit_stroke_m / self.statics_grid_step_m - 1e-9) + 1
 
     @property
     def half_diagonal_m(self) -> float:

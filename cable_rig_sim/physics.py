@@ -128,6 +128,40 @@ class CableRig:
 
         Raises:
             ValueError: from RigParams validation, naming the field.
+            StaticsError: no CoG gives ``initial_tilt_deg``, or the statics do not converge.
+        """
+        new_params = self.payload_params(
+            payload_mass_kg=payload_mass_kg,
+            cog_offset_m=cog_offset_m,
+            added_weights=added_weights,
+            initial_tilt_deg=initial_tilt_deg,
+        )
+        hook, hook_rate = self._hook_state()
+        self._configure(new_params)
+        w = self.table.rotation(*self._u)
+        w_rate = self._rest_rotation_rate()
+        length = self.model.hook_above_cog_m
+        r, r_rate = self._x[2:4], self._x[6:8]
+        self._x[0:2] = hook + length * _Q @ (r - w)
+        self._x[4:6] = hook_rate + length * _Q @ (r_rate - w_rate)
+        self._w = w
+        self._touch()
+
+    def payload_params(
+        self,
+        *,
+        payload_mass_kg: float | None = None,
+        cog_offset_m: Sequence[float] | None = None,
+        added_weights: Sequence[Sequence[float]] | None = None,
+        initial_tilt_deg: object = _KEEP,
+    ) -> RigParams:
+        """The parameters ``set_payload`` with these arguments switches to (nothing changes).
+
+        ``CableRig(rig.payload_params(...))`` builds, and so checks, what ``set_payload``
+        would build.
+
+        Raises:
+            ValueError: from RigParams validation, naming the field.
         """
         changes: dict[str, object] = {}
         if initial_tilt_deg is _KEEP:
@@ -144,17 +178,7 @@ class CableRig:
             changes["cog_offset_m"] = tuple(float(c) for c in cog_offset_m)
         if added_weights is not None:
             changes["added_weights"] = tuple(tuple(float(v) for v in w) for w in added_weights)
-        new_params = replace(self.params, **changes)  # validates
-        hook, hook_rate = self._hook_state()
-        self._configure(new_params)
-        w = self.table.rotation(*self._u)
-        w_rate = self._rest_rotation_rate()
-        length = self.model.hook_above_cog_m
-        r, r_rate = self._x[2:4], self._x[6:8]
-        self._x[0:2] = hook + length * _Q @ (r - w)
-        self._x[4:6] = hook_rate + length * _Q @ (r_rate - w_rate)
-        self._w = w
-        self._touch()
+        return replace(self.params, **changes)  # validates
 
     def _hook_state(self) -> tuple[np.ndarray, np.ndarray]:
         length = self.model.hook_above_cog_m

@@ -43,6 +43,10 @@ _DESCRIPTIONS = {
 }
 
 _RANGES = {
+    "half_length_m": (0.01, 5.0),
+    "half_width_m": (0.01, 5.0),
+    "leg_rest_length_m": (0.1, 10.0),
+    "leg_stiffness_n_per_m": (1e3, 1e9),
     "payload_mass_kg": (0.1, 10000.0),
     "sway_damping_ratio": (0.0, 0.99),
     "rocking_damping_ratio": (0.0, 0.99),
@@ -50,6 +54,7 @@ _RANGES = {
     "unit_speed_limit_mps": (1e-5, 1.0),
     "unit_accel_limit_mps2": (1e-4, 100.0),
     "physics_dt_s": (1e-5, 0.05),
+    "statics_grid_step_m": (1e-4, 0.05),
 }
 
 

@@ -9,7 +9,6 @@ payload, so that stepping only interpolates.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,6 +172,9 @@ def resolve_cog_offset(p: RigParams) -> tuple[float, float, float]:
 
     Newton on the two unknowns with a finite-difference Jacobian; each evaluation is a full
     statics solve with units at 0 (the legs' share of the load depends on the CoG).
+
+    Raises:
+        StaticsError: no CoG offset gives the tilt, or a statics solve does not converge.
     """
     if p.initial_tilt_deg is None:
         return tuple(float(c) for c in p.cog_offset_m)  # type: ignore[return-value]
@@ -191,7 +193,12 @@ def resolve_cog_offset(p: RigParams) -> tuple[float, float, float]:
         if np.max(np.abs(err)) < 1e-10:
             break
         jac = np.column_stack([(tilts[1] - tilts[0]) / 1e-4, (tilts[2] - tilts[0]) / 1e-4])
-        gxy = gxy - np.linalg.solve(jac, err)
+        try:
+            gxy = gxy - np.linalg.solve(jac, err)
+        except np.linalg.LinAlgError as e:  # the tilt does not respond to the CoG here
+            raise StaticsError(
+                f"no CoG offset gives initial_tilt_deg={p.initial_tilt_deg} ({e} Jacobian)"
+            ) from e
     else:
         raise StaticsError(f"no CoG offset gives initial_tilt_deg={p.initial_tilt_deg}")
     return (float(gxy[0]), float(gxy[1]), float(gz))
@@ -205,7 +212,7 @@ class StaticsTable:
     """
 
     def __init__(self, p: RigParams, cog_offset_m: tuple[float, float, float]) -> None:
-        n = math.ceil(2.0 * p.unit_stroke_m / p.statics_grid_step_m - 1e-9) + 1
+        n = p.statics_grid_points
         self.grid_m = np.linspace(-p.unit_stroke_m, p.unit_stroke_m, n)
         ux, uy = np.meshgrid(self.grid_m, self.grid_m, indexing="ij")
         pose = solve_statics(p, np.column_stack([ux.ravel(), uy.ravel()]), cog_offset_m)

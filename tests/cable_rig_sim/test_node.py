@@ -177,9 +177,11 @@ def test_payload_parameters_change_the_rig_at_run_time(h: Harness) -> None:
     assert not rig.set_parameters([Parameter("payload_mass_kg", value=-5.0)])[0].successful
     assert not rig.set_parameters([Parameter("cog_offset_m", value=[0.0, 0.0])])[0].successful
     assert rig.rig.params.payload_mass_kg == 80.0
-    # An explicit CoG replaces the one the initial tilt produced; the tilt applies again
-    # only when set (or at /rig/reset).
+    # While initial_tilt_deg is set it overrides the x, y of a new cog_offset_m (architecture
+    # contract), as /rig/reset would; with the tilt off an explicit CoG replaces it.
     assert rig.set_parameters([Parameter("cog_offset_m", value=[0.0, 0.05, -0.2])])[0].successful
+    assert np.degrees(rig.rig.rest_tilt_rad) == pytest.approx([2.0, -1.0], abs=1e-3)
+    assert rig.set_parameters([Parameter("initial_tilt_deg", value=[])])[0].successful
     assert rig.rig.cog_offset_m == (0.0, 0.05, -0.2)
     assert rig.set_parameters([Parameter("initial_tilt_deg", value=[1.0, 1.0])])[0].successful
     assert np.degrees(rig.rig.rest_tilt_rad) == pytest.approx([1.0, 1.0], abs=1e-3)
