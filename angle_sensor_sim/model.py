@@ -4,7 +4,7 @@ Each sensor reads asin(e_k . f / g) of the specific force f at its mount, so any
 acceleration of the mount shows up as tilt. The sensor along diagonal D1 (C->A) reads
 theta_y, the one along D2 (D->B) reads theta_x. Signal chain per axis: internal
 first-order low-pass (run at the input rate), sampling at ``rate_hz``, bias, white noise,
-quantisation, saturation, optional dropout.
+saturation, quantisation (kept within the range), optional dropout.
 """
 
 from __future__ import annotations
@@ -16,6 +16,9 @@ import numpy as np
 
 # Samples closer than this to the output grid count as on it (float time stamps).
 _TIME_TOL_S = 1e-6
+# Smallest quantisation step (0 turns quantisation off) and largest bias, deg.
+MIN_RESOLUTION_DEG = 1e-6
+MAX_BIAS_DEG = 90.0
 
 
 @dataclass(frozen=True)
@@ -53,8 +56,16 @@ class InclinometerParams:
             raise ValueError(
                 f"dropout_probability must be in [0, 1), got {self.dropout_probability}"
             )
-        if len(self.bias_deg) != 2:
-            raise ValueError(f"bias_deg must be [theta_x, theta_y], got {self.bias_deg}")
+        if 0.0 < self.resolution_deg < MIN_RESOLUTION_DEG:
+            raise ValueError(
+                f"resolution_deg must be 0 (off) or at least {MIN_RESOLUTION_DEG}, "
+                f"got {self.resolution_deg}"
+            )
+        if len(self.bias_deg) != 2 or max(abs(b) for b in self.bias_deg) > MAX_BIAS_DEG:
+            raise ValueError(
+                f"bias_deg must be [theta_x, theta_y] within +-{MAX_BIAS_DEG} deg, "
+                f"got {self.bias_deg}"
+            )
         if self.range_deg > 90.0:
             raise ValueError(f"range_deg must be at most 90, got {self.range_deg}")
 
@@ -146,10 +157,12 @@ class Inclinometer:
         if drop:
             self.dropouts += 1
             return None
+        r = p.range_deg
         out = [
-            self._filtered[0] + p.bias_deg[0] + nx * p.noise_std_deg,
-            self._filtered[1] + p.bias_deg[1] + ny * p.noise_std_deg,
+            min(max(self._filtered[0] + p.bias_deg[0] + nx * p.noise_std_deg, -r), r),
+            min(max(self._filtered[1] + p.bias_deg[1] + ny * p.noise_std_deg, -r), r),
         ]
-        if p.resolution_deg > 0.0:
-            out = [round(v / p.resolution_deg) * p.resolution_deg for v in out]
-        return np.array([min(max(v, -p.range_deg), p.range_deg) for v in out])
+        if p.resolution_deg > 0.0:  # saturated first, so v / resolution stays small
+            step = p.resolution_deg
+            out = [min(max(round(v / step) * step, -r), r) for v in out]
+        return np.array(out)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -23,21 +24,33 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
-from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from angle_sensor_sim.model import (
+    MAX_BIAS_DEG,
+    MIN_RESOLUTION_DEG,
+    Inclinometer,
+    InclinometerParams,
+)
 
 STATUS_NAME = "angle_sensor_sim: inclinometer"
 
 _DESCRIPTIONS = {
     "rate_hz": ("output rate, Hz", (0.1, 1000.0)),
     "noise_std_deg": ("white noise std per output sample, deg", (0.0, 10.0)),
-    "resolution_deg": ("quantisation step, deg (0 = none)", (0.0, 1.0)),
-    "bias_deg": ("[theta_x, theta_y] constant bias, deg", None),
+    "resolution_deg": (
+        f"quantisation step, deg (0 = none, else at least {MIN_RESOLUTION_DEG})",
+        (0.0, 1.0),
+    ),
+    "bias_deg": (
+        f"[theta_x, theta_y] constant bias, deg, each within +-{MAX_BIAS_DEG}",
+        (-MAX_BIAS_DEG, MAX_BIAS_DEG),
+    ),
     "lowpass_hz": ("cut-off of the internal first-order low-pass, Hz", (0.01, 1000.0)),
     "range_deg": ("measuring range, +- deg (saturates)", (0.1, 90.0)),
     "dropout_probability": ("probability that an output sample is lost", (0.0, 0.99)),
@@ -56,15 +69,18 @@ class AngleSensorSimNode(Node):
         for f in dataclasses.fields(InclinometerParams):
             text, rng = _DESCRIPTIONS[f.name]
             value = getattr(defaults, f.name)
-            desc = ParameterDescriptor(description=text)
+            lo, hi = rng
+            # rclpy enforces the range of a double only; InclinometerParams checks the bias.
+            desc = ParameterDescriptor(
+                description=text,
+                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+            )
             if isinstance(value, tuple):
                 desc.type = ParameterType.PARAMETER_DOUBLE_ARRAY
                 value = [float(v) for v in value]
             else:
                 desc.type = ParameterType.PARAMETER_DOUBLE
                 value = float(value)
-                lo, hi = rng
-                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
             self.declare_parameter(f.name, value, desc)
         self.declare_parameter(
             "seed",
@@ -76,6 +92,7 @@ class AngleSensorSimNode(Node):
         )
         self._model = Inclinometer(self._params(), self._seed())
         self._published = 0
+        self._failed = 0  # samples the model could not process (dropped)
         self._nan_warned = False
         self._pub = self.create_publisher(
             Vector3Stamped, "/rig/inclination", qos_profile_sensor_data
@@ -94,7 +111,13 @@ class AngleSensorSimNode(Node):
     def _on_imu(self, msg: Imu) -> None:
         t_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         acc = msg.linear_acceleration
-        reading_deg = self._model.update(t_s, np.array([acc.x, acc.y, acc.z]))
+        try:
+            reading_deg = self._model.update(t_s, np.array([acc.x, acc.y, acc.z]))
+        except Exception as error:  # a bad sample must never take the node down
+            self._failed += 1
+            if self._failed == 1:  # once: a failing stream would flood the log
+                self.get_logger().error(f"dropping /rig/imu samples the model fails on: {error!r}")
+            return
         if reading_deg is None:
             if self._model.rejected_inputs and not self._nan_warned:
                 self._nan_warned = True  # once: a NaN stream would flood the log
@@ -108,13 +131,17 @@ class AngleSensorSimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         m = self._model
-        level = DiagnosticStatus.WARN if m.rejected_inputs else DiagnosticStatus.OK
-        message = (
-            f"{m.rejected_inputs} non-finite IMU samples ignored" if m.rejected_inputs else "ok"
-        )
+        problems = []
+        if m.rejected_inputs:
+            problems.append(f"{m.rejected_inputs} non-finite IMU samples ignored")
+        if self._failed:
+            problems.append(f"{self._failed} IMU samples dropped: the model failed on them")
+        level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        message = "; ".join(problems) or "ok"
         values = {
             "published": self._published,
             "rejected_inputs": m.rejected_inputs,
+            "failed_samples": self._failed,
             "dropouts": m.dropouts,
         }
         status = DiagnosticStatus(
@@ -152,11 +179,22 @@ class AngleSensorSimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``angle-sensor-sim``; standard ``--ros-args`` are honoured."""
-    rclpy.init(args=args)
+    """Entry point of ``angle-sensor-sim``; standard ``--ros-args`` are honoured.
+
+    Exits with code 2 and a one-line reason on stderr when a parameter is bad.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # rcl's own error type is private: bad --ros-args
+        print(f"angle_sensor_sim: cannot start: {error}".splitlines()[0], file=sys.stderr)
+        sys.exit(2)
     node = None
     try:
-        node = AngleSensorSimNode()
+        try:
+            node = AngleSensorSimNode()
+        except (TypeError, ValueError, ParameterException) as error:
+            print(f"angle_sensor_sim: {error}".splitlines()[0], file=sys.stderr)
+            sys.exit(2)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -142,3 +142,21 @@ def test_params_validate_with_the_field_name() -> None:
     ]:
         with pytest.raises(ValueError, match=field):
             InclinometerParams(**{field: value})
+
+
+def test_bias_and_resolution_are_bounded_so_quantisation_cannot_overflow() -> None:
+    for field, value in [
+        ("resolution_deg", 1e-310),  # v / resolution overflowed round() to infinity
+        ("resolution_deg", 1e-7),
+        ("bias_deg", (1e307, 0.0)),
+        ("bias_deg", (0.0, -90.5)),
+    ]:
+        with pytest.raises(ValueError, match=field):
+            InclinometerParams(**{field: value})
+    InclinometerParams(resolution_deg=0.0, bias_deg=(90.0, -90.0))  # the limits are allowed
+    # The largest bias and the finest step: saturated before quantising, on the range.
+    p = InclinometerParams(noise_std_deg=0.0, resolution_deg=1e-6, bias_deg=(90.0, -90.0))
+    assert feed(Inclinometer(p), force_for_tilt(0.0, 0.0), 0.2)[-1].tolist() == [30.0, -30.0]
+    # A step that does not divide the range: the saturated reading stays within it.
+    p = replace(p, resolution_deg=0.7)
+    assert np.abs(feed(Inclinometer(p), force_for_tilt(0.0, 0.0), 0.2)).max() <= 30.0

@@ -1,0 +1,94 @@
+"""The sensor node refuses parameters the model cannot run on and survives a failing sample."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+
+from angle_sensor_sim.node import STATUS_NAME, AngleSensorSimNode
+
+
+class Sensor:
+    """The sensor node and a probe that publishes /rig/imu and listens to its outputs."""
+
+    def __init__(self, context: Any) -> None:
+        self.node = AngleSensorSimNode(context=context)
+        self.probe = Node("probe", context=context)
+        self.imu = self.probe.create_publisher(Imu, "/rig/imu", qos_profile_sensor_data)
+        self.got: list[Vector3Stamped] = []
+        self.diag: list[DiagnosticArray] = []
+        sub = self.probe.create_subscription
+        sub(Vector3Stamped, "/rig/inclination", self.got.append, qos_profile_sensor_data)
+        sub(DiagnosticArray, "/diagnostics", self.diag.append, 10)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        self.spin_until(lambda: self.imu.get_subscription_count() > 0)
+
+    def spin_until(self, done: Callable[[], bool], max_spins: int = 500) -> None:
+        for _ in range(max_spins):
+            if done():
+                return
+            self.executor.spin_once(timeout_sec=0.01)
+        raise AssertionError("condition not reached")
+
+    def publish(self, sec: int) -> None:
+        msg = Imu()
+        msg.header.stamp.sec = sec
+        msg.linear_acceleration.z = 9.81
+        self.imu.publish(msg)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
+@pytest.fixture
+def sensor(ros_context: Any) -> Iterator[Sensor]:
+    s = Sensor(ros_context)
+    try:
+        yield s
+    finally:
+        s.close()
+
+
+def test_parameters_that_would_overflow_the_quantisation_are_refused(sensor: Sensor) -> None:
+    for name, value in (("resolution_deg", 1e-310), ("bias_deg", [1e307, 0.0])):
+        result = sensor.node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and name in result.reason, (name, result.reason)
+    bias = sensor.node.describe_parameter("bias_deg").floating_point_range[0]
+    assert (bias.from_value, bias.to_value) == (-90.0, 90.0)
+    sensor.publish(10)
+    sensor.spin_until(lambda: len(sensor.got) == 1)
+
+
+def test_a_sample_the_model_fails_on_is_dropped_and_counted(
+    sensor: Sensor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    model = sensor.node.model
+    update = model.update
+
+    def overflowing(t_s: float, force: Any) -> Any:
+        if t_s < 11.0:
+            raise OverflowError("cannot convert float infinity to integer")
+        return update(t_s, force)
+
+    monkeypatch.setattr(model, "update", overflowing)
+    sensor.publish(10)  # fails inside the model: must not escape the callback
+    sensor.publish(11)
+    sensor.spin_until(lambda: len(sensor.got) == 1)  # the next sample goes through
+    sensor.node._publish_diagnostics()
+    sensor.spin_until(lambda: bool(sensor.diag))
+    status = next(s for s in sensor.diag[-1].status if s.name == STATUS_NAME)
+    assert "1 IMU samples dropped" in status.message
+    assert {kv.key: kv.value for kv in status.values}["failed_samples"] == "1"
