@@ -1,4 +1,8 @@
-"""Command line: `leveling-experiment paper|sweep|report ...`."""
+"""leveling-experiment: the paper's protocol, a payload sweep and noise studies (lockstep, no ROS).
+
+`paper`, `sweep`, `noise` and `training-noise` each write DIR/results.json, a Markdown
+table and figures; `report` turns them into docs/results.md.
+"""
 
 from __future__ import annotations
 
@@ -154,8 +158,14 @@ def run_training_noise(out: Path, seed: int, jobs: int | None) -> dict[str, obje
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("paper", "sweep", "noise", "training-noise"):
-        p = sub.add_parser(name)
+    helps = {
+        "paper": "the paper's protocol: 4 starts x 5 runs, T2FNN and T1FNN (Figs 7-8)",
+        "sweep": "random payloads and noise, T2FNN, T1FNN and a PI baseline",
+        "noise": "sensor noise beyond the inclinometer's spec",
+        "training-noise": "models trained from sloppier simulated operators",
+    }
+    for name, text in helps.items():
+        p = sub.add_parser(name, help=text)
         p.add_argument("--out", type=Path, required=True, help="output directory")
         p.add_argument("--seed", type=int, default=1)
         p.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
@@ -167,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument(
                 "--runs", type=int, default=paper.RUNS_PER_START, help="runs per start (paper: 5)"
             )
-    report = sub.add_parser("report", help="write docs/results.md from paper and sweep outputs")
+    report = sub.add_parser("report", help="write docs/results.md from the outputs above")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
     report.add_argument("--noise", type=Path, default=None, help="output of `noise` (optional)")
