@@ -280,7 +280,7 @@ def _supervise(args: argparse.Namespace, children: list[Child], stop: _Stop, sta
         writer = BagWriter(bag_path, compression="zstd")
         writer.open()
         rec_node = rclpy.create_node("bag_recorder", context=context)
-        recorder = Recorder(rec_node, writer, regex="^/(rig|leveling)/|^/diagnostics$")
+        recorder = Recorder(rec_node, writer, regex="^/(rig|leveling)/|^/(diagnostics|clock)$")
         executor.add_node(rec_node)
     tty = sys.stdout.isatty()
 

@@ -31,6 +31,17 @@ def test_demo_levels_records_plots_and_stops_every_process(tmp_path: Path) -> No
     bags = list((tmp_path / "bags").glob("demo_*/metadata.yaml"))
     assert len(bags) == 1
     assert "Traceback" not in out
+    # the bag opens in the independent reader with every topic of the run, /clock included
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bags[0].parent]) as reader:
+        counts: dict[str, int] = {}
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    expected = {"/rig/imu", "/rig/inclination", "/rig/true_inclination", "/rig/joint_states",
+                "/rig/position_commands", "/leveling/output", "/diagnostics", "/clock"}  # fmt: skip
+    assert expected <= set(counts) and min(counts[t] for t in expected) > 0, counts
 
 
 def test_ctrl_c_stops_the_demo_and_its_children_cleanly(tmp_path: Path) -> None:
