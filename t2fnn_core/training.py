@@ -13,9 +13,10 @@ Three things the paper leaves open, and what we do:
 * Covariance wind-up. With lambda = 0.9, directions that a sample does not excite (rules that
   barely fire) are divided by lambda at every step and P grows without bound (by 0.9^-492 over
   the paper's data set), after which one sample can throw those weights anywhere. We bound the
-  covariance: whenever a diagonal entry exceeds ``p_max`` (default P0), its row and column are
-  scaled down, P <- S P S with S diagonal, which keeps P symmetric positive definite. Excited
-  directions are unaffected; unexcited ones stay at the prior's uncertainty. Forgetting also
+  covariance: whenever a diagonal entry would exceed ``p_max`` (default P0), its row and column
+  are scaled down, P <- S P S with S diagonal, which keeps P symmetric positive definite (done
+  together with the division by lambda, as one congruence). Excited directions are
+  unaffected; unexcited ones stay at the prior's uncertainty. Forgetting also
   amplifies rounding: when well-excited directions make P nearly singular, P - gamma P q q' P
   can lose definiteness, and 1/lambda then grows the negative part. A non-positive diagonal
   entry flags that (cheaply); P is then replaced by its nearest matrix with eigenvalues in
@@ -67,31 +68,48 @@ def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: in
     return 0.5 * np.concatenate([firing[:, :n_outputs], firing[:, n_outputs:]], axis=2)
 
 
-def _step_regressor(
-    f_lower: np.ndarray, spread: np.ndarray, w: np.ndarray, sign: np.ndarray, rows: np.ndarray
-) -> np.ndarray:
-    """q (n_out, 2M) for one sample (firings (M,)) with switch points from the weights ``w``.
+class _StepRegressor:
+    """q (n_out, 2M) for one sample with switch points from the current weights.
 
     The per-step form of the prediction kernel's candidates (type_reduction.py): the weights
     change at every ILSE step, so each end's order is sorted afresh and the candidates are
-    prefix sums along it; the first minimum picks the switch point, as in the kernel.
-    ``sign`` (2M,) is +1 on the lower and -1 on the upper weights: every end becomes a left
-    end of its signed weights, rows [lower of output 0, upper of output 0, lower of 1, ...];
-    ``rows`` is np.arange(E)[:, None], made once by the caller.
+    prefix sums along it (one product with a triangular matrix, for numerator and
+    denominator at once); the first minimum picks the switch point, as in the kernel. Every
+    end is a left end of its signed weights, rows [lower of output 0, upper of output 0,
+    lower of output 1, ...]. Constants and scratch are made once per training.
     """
-    n_rules = f_lower.size
-    ends = (w * sign).reshape(-1, n_rules)  # signed ends (E, M)
-    order = np.argsort(ends, axis=1)
-    spread_sorted = spread[order]
-    num = np.cumsum(spread_sorted * ends[rows, order], axis=1)
-    num += (ends @ f_lower)[:, None]
-    den = np.cumsum(spread_sorted, axis=1)
-    den += f_lower.sum()
-    best = (num / den).argmin(axis=1)
-    high = np.argsort(order, axis=1) <= best[:, None]  # rank <= switch point
-    g = f_lower + spread * high  # g for left ends, h for right ends (eqs 9-10)
-    g *= 0.5 / g.sum(axis=1, keepdims=True)
-    return g.reshape(w.shape)
+
+    def __init__(self, n_rules: int, n_outputs: int) -> None:
+        n_ends = 2 * n_outputs
+        self.sign = np.concatenate([np.ones(n_rules), -np.ones(n_rules)])
+        self.rows = np.arange(n_ends)[:, None]
+        # column 0 holds the all-lower sums, columns 1.. the spreads in each end's order; one
+        # product with [1; triu] gives every candidate's numerator and denominator
+        self.prefix = np.vstack([np.ones(n_rules), np.triu(np.ones((n_rules, n_rules)))])
+        self.sums = np.empty((2 * n_ends, n_rules + 1))  # numerators, then denominators
+
+    def __call__(
+        self,
+        f_lower: np.ndarray,
+        f_upper: np.ndarray,
+        spread: np.ndarray,
+        f_sum: float,
+        w: np.ndarray,
+    ) -> np.ndarray:
+        n_ends = self.rows.shape[0]
+        sums = self.sums
+        ends = (w * self.sign).reshape(n_ends, -1)  # signed ends (E, M)
+        order = ends.argsort(axis=1)
+        spread_sorted = np.take(spread, order, out=sums[n_ends:, 1:])
+        np.multiply(spread_sorted, ends[self.rows, order], out=sums[:n_ends, 1:])
+        np.matmul(ends, f_lower, out=sums[:n_ends, 0])
+        sums[n_ends:, 0] = f_sum
+        candidates = sums @ self.prefix
+        best = (candidates[:n_ends] / candidates[n_ends:]).argmin(axis=1)
+        high = order.argsort(axis=1) <= best[:, None]  # rank <= switch point
+        g = np.where(high, f_upper, f_lower)  # g for left ends, h for right ends (eqs 9-10)
+        g *= 0.5 / g.sum(axis=1, keepdims=True)
+        return g.reshape(w.shape)
 
 
 def train_ilse(
@@ -152,16 +170,22 @@ def train_ilse(
     start = model.with_weights(w[:, :n_rules].T, w[:, n_rules:].T)
     f_lower, f_upper = model.firing_interval(theta)  # (N, M)
     spread = f_upper - f_lower
-    sign = np.concatenate([np.ones(n_rules), -np.ones(n_rules)])
-    rows = np.arange(2 * n_out)[:, None]
+    f_sum = f_lower.sum(axis=1).tolist()
+    step_regressor = _StepRegressor(n_rules, n_out)
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
-    cov = np.repeat(np.eye(size)[None] * p0, n_out, axis=0)  # (n_out, 2M, 2M)
+    cov = _Covariance(n_out, size, p0)
     steps = passes * n_samples
     history = np.empty((steps + 1, n_out, size))
     history[0] = w
     max_diag = np.empty((steps, n_out))
     every = rmse_every or n_samples
-    rmse, rmse_at = [_rmse(start, theta, u)], [0]
+    # w0 = 0 predicts exactly 0 everywhere: its RMSE needs no pass through the network
+    rmse0 = (
+        float(np.sqrt(np.sum(u**2) / n_samples))
+        if initial_weights == "zero"
+        else _rmse(start, theta, u)
+    )
+    rmse, rmse_at = [rmse0], [0]
     repaired = 0
     repairs = 0
     step = 0
@@ -170,8 +194,8 @@ def train_ilse(
             if fixed_q is not None:
                 q = fixed_q[i]
             else:
-                q = _step_regressor(f_lower[i], spread[i], w, sign, rows)
-            max_diag[step], mended = _rls_update(cov, w, q, u[i], forgetting, p_max)
+                q = step_regressor(f_lower[i], f_upper[i], spread[i], f_sum[i], w)
+            max_diag[step], mended = cov.update(w, q, u[i], forgetting, p_max)
             repairs += mended
             step += 1
             history[step] = w
@@ -186,11 +210,12 @@ def train_ilse(
             lower[crossed] = mid[crossed]
             upper[crossed] = mid[crossed]
             history[step] = w
-        rmse.append(_rmse(_model_of(model, w), theta, u))
+        current = _model_of(model, w)
+        rmse.append(_rmse(current, theta, u))
         rmse_at.append(step)
-    trained = _model_of(model, w).with_weights(
-        w[:, :n_rules].T,
-        w[:, n_rules:].T,
+    trained = current.with_weights(
+        current.weights_lower,
+        current.weights_upper,
         training={
             "method": "ilse",
             "forgetting": forgetting,
@@ -243,32 +268,56 @@ def solve_batch_ls(
     return model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
 
 
-def _rls_update(
-    cov: np.ndarray, w: np.ndarray, q: np.ndarray, u: np.ndarray, forgetting: float, p_max: float
-) -> tuple[np.ndarray, bool]:
-    """One RLS step of every output (eqs 15-17 with forgetting and the wind-up bound), in place.
+class _Covariance:
+    """The RLS covariances of all outputs as P = diag(a) C diag(a), updated in place.
 
-    ``cov`` (n_out, d, d), ``w`` and ``q`` (n_out, d), ``u`` (n_out,). Returns the largest
-    diagonal of each new covariance and whether definiteness had to be mended. Few, batched
-    numpy calls: at this size each call's overhead costs more than its arithmetic.
+    The division by lambda and the wind-up bound are a diagonal congruence D P D at every
+    step; in this form it only rescales the vector ``a`` (d numbers) instead of the matrix
+    (d^2), which halves the cost of a step at this size. Numbers per output: P is (d, d).
     """
-    q_col = q[:, :, None]
-    pq = cov @ q_col  # (n_out, d, 1)
-    k = pq / (forgetting + q[:, None, :] @ pq)
-    w += k[:, :, 0] * (u - (q * w).sum(axis=1))[:, None]
-    cov -= k * pq.transpose(0, 2, 1)
-    diag = np.diagonal(cov, axis1=1, axis2=2)  # a view: follows cov's updates
-    mended = False
-    if forgetting < 1.0:
-        cov *= 1.0 / forgetting
+
+    def __init__(self, n_outputs: int, size: int, p0: float) -> None:
+        self.c = np.repeat(np.eye(size)[None], n_outputs, axis=0)
+        self.a = np.full((n_outputs, size), np.sqrt(p0))
+        self.steps = 0
+
+    def update(
+        self, w: np.ndarray, q: np.ndarray, u: np.ndarray, forgetting: float, p_max: float
+    ) -> tuple[np.ndarray, bool]:
+        """One RLS step of every output (eqs 15-17 with forgetting and the bound).
+
+        ``w`` and ``q`` (n_out, d), ``u`` (n_out,). Returns the largest diagonal of each new P
+        and whether definiteness had to be mended.
+        """
+        c, a = self.c, self.a
+        c_aq = np.matmul(c, (a * q)[:, :, None])[:, :, 0]
+        pq = a * c_aq  # P q
+        denominator = forgetting + np.vecdot(q, pq)  # 1 / gamma
+        w += pq * ((u - np.vecdot(q, w)) / denominator)[:, None]
+        k_over_a = c_aq / denominator[:, None]  # (gamma P q) / a
+        for z in range(c.shape[0]):  # P - gamma P q q' P; a 2-D BLAS outer product is fastest
+            c_z = c[z]
+            c_z -= np.dot(k_over_a[z, :, None], c_aq[z, None, :])
+        diag = a * a * np.diagonal(c, axis1=1, axis2=2)
+        if forgetting == 1.0:
+            return diag.max(axis=1), False
         if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
-            for z in range(cov.shape[0]):
-                cov[z] = _nearest_definite(cov[z], p_max)
-            mended = True
-        elif diag.max() > p_max:
-            scale = np.sqrt(np.minimum(1.0, p_max / diag))
-            cov *= scale[:, :, None] * scale[:, None, :]
-    return diag.max(axis=1), mended
+            for z in range(c.shape[0]):
+                p = a[z, :, None] * c[z] * a[z, None, :] / forgetting
+                c[z] = _nearest_definite(p, p_max)
+            a[:] = 1.0
+            return np.diagonal(c, axis1=1, axis2=2).max(axis=1), True
+        # P / lambda and the wind-up bound S P S as one congruence D P D:
+        # d_i^2 = min(1 / lambda, p_max / P_ii), so no diagonal ends above p_max
+        d2 = np.minimum(1.0 / forgetting, p_max / diag)
+        a *= np.sqrt(d2)
+        self.steps += 1
+        # keep the factors in range: a grows by at most lambda^-1/2 a step, so looking every
+        # 256 steps and folding them into c beyond 1e100 keeps them far from overflow
+        if self.steps % 256 == 0 and a.max() > 1e100:
+            c *= a[:, :, None] * a[:, None, :]
+            a[:] = 1.0
+        return (d2 * diag).max(axis=1), False
 
 
 def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
