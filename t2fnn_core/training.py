@@ -173,7 +173,7 @@ def train_ilse(
     f_sum = f_lower.sum(axis=1).tolist()
     step_regressor = _StepRegressor(n_rules, n_out)
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
-    cov = _Covariance(n_out, size, p0)
+    cov = _Covariance(n_out, size, p0, forgetting)
     steps = passes * n_samples
     history = np.empty((steps + 1, n_out, size))
     history[0] = w
@@ -276,10 +276,14 @@ class _Covariance:
     (d^2), which halves the cost of a step at this size. Numbers per output: P is (d, d).
     """
 
-    def __init__(self, n_outputs: int, size: int, p0: float) -> None:
+    def __init__(self, n_outputs: int, size: int, p0: float, forgetting: float) -> None:
         self.c = np.repeat(np.eye(size)[None], n_outputs, axis=0)
         self.a = np.full((n_outputs, size), np.sqrt(p0))
         self.steps = 0
+        # a grows by at most lambda^-1/2 a step: look at it often enough that it cannot grow
+        # by more than 1e100 between two looks (every 4,370 steps at lambda = 0.9)
+        growth = -0.5 * np.log(forgetting)
+        self.check_every = max(1, int(100 * np.log(10.0) / growth)) if growth > 0 else 1 << 62
 
     def update(
         self, w: np.ndarray, q: np.ndarray, u: np.ndarray, forgetting: float, p_max: float
@@ -294,10 +298,12 @@ class _Covariance:
         pq = a * c_aq  # P q
         denominator = forgetting + np.vecdot(q, pq)  # 1 / gamma
         w += pq * ((u - np.vecdot(q, w)) / denominator)[:, None]
-        k_over_a = c_aq / denominator[:, None]  # (gamma P q) / a
-        for z in range(c.shape[0]):  # P - gamma P q q' P; a 2-D BLAS outer product is fastest
+        # P - gamma P q q' P as v v' with v = C a q sqrt(gamma): exactly symmetric, since an
+        # asymmetric rounding error is never excited and 1/lambda would grow it step by step
+        v = c_aq / np.sqrt(denominator)[:, None]
+        for z in range(c.shape[0]):  # a 2-D BLAS outer product is the fastest here
             c_z = c[z]
-            c_z -= np.dot(k_over_a[z, :, None], c_aq[z, None, :])
+            c_z -= np.dot(v[z, :, None], v[z, None, :])
         diag = a * a * np.diagonal(c, axis1=1, axis2=2)
         if forgetting == 1.0:
             return diag.max(axis=1), False
@@ -312,9 +318,8 @@ class _Covariance:
         d2 = np.minimum(1.0 / forgetting, p_max / diag)
         a *= np.sqrt(d2)
         self.steps += 1
-        # keep the factors in range: a grows by at most lambda^-1/2 a step, so looking every
-        # 256 steps and folding them into c beyond 1e100 keeps them far from overflow
-        if self.steps % 256 == 0 and a.max() > 1e100:
+        # keep the factors in range: fold them into c once they pass 1e100
+        if self.steps % self.check_every == 0 and a.max() > 1e100:
             c *= a[:, :, None] * a[:, None, :]
             a[:] = 1.0
         return (d2 * diag).max(axis=1), False

@@ -123,3 +123,38 @@ def test_bad_training_data() -> None:
     theta[0, 0] = np.inf
     with pytest.raises(ValueError, match="non-finite"):
         train_ilse(paper_model(), theta, noisy_data(10)[1])
+
+
+def reference_rls(q_steps: np.ndarray, u: np.ndarray, lam: float, p0: float, p_max: float):
+    """Textbook RLS with forgetting and the diagonal bound, on an explicit covariance."""
+    n = q_steps.shape[1]
+    w, cov = np.zeros(n), np.eye(n) * p0
+    for q, target in zip(q_steps, u, strict=True):
+        pq = cov @ q
+        gamma = 1.0 / (lam + q @ pq)
+        w = w + gamma * pq * (target - q @ w)
+        cov = (cov - gamma * np.outer(pq, pq)) / lam
+        s = np.sqrt(np.minimum(1.0, p_max / np.diag(cov)))
+        cov = cov * np.outer(s, s)
+    return w, np.diag(cov).max()
+
+
+@pytest.mark.parametrize("lam", [0.9, 0.3])
+def test_factored_covariance_equals_the_explicit_one(lam: float) -> None:
+    """The diag(a) C diag(a) covariance gives the textbook RLS, also over long runs with
+    strong forgetting (where the factors must be folded back to stay in range)."""
+    from t2fnn_core.training import _Covariance
+
+    rng = np.random.default_rng(8)
+    steps, n = 1500, 6
+    q = rng.random((steps, 1, n)) * (rng.random((steps, 1, n)) < 0.5)  # some directions idle
+    u = rng.normal(size=(steps, 1))
+    cov = _Covariance(1, n, 100.0, lam)
+    w = np.zeros((1, n))
+    for i in range(steps):
+        max_diag, mended = cov.update(w, q[i], u[i], lam, 100.0)
+        assert not mended
+    w_ref, max_ref = reference_rls(q[:, 0], u[:, 0], lam, 100.0, 100.0)
+    np.testing.assert_allclose(w[0], w_ref, rtol=1e-7, atol=1e-9)
+    assert max_diag[0] == pytest.approx(max_ref, rel=1e-9)
+    assert np.isfinite(cov.a).all() and cov.a.max() <= 1e200
