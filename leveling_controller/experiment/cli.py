@@ -33,16 +33,6 @@ def _run_record(r: RunResult) -> dict[str, object]:
     }
 
 
-def _fmt(value: object, digits: int = 2) -> str:
-    return (
-        "never"
-        if value is None
-        else f"{value:.{digits}f}"
-        if isinstance(value, float)
-        else str(value)
-    )
-
-
 def _run_protocol(
     name: str, out: Path, specs: list[RunSpec], jobs: int | None, **fields: object
 ) -> tuple[list[RunResult], dict[str, object]]:
@@ -80,8 +70,8 @@ def run_paper(
         plots.fig7(results, start_deg, out / f"fig7_start{i}.png")
         plots.fig8(results, start_deg, out / f"fig8_start{i}.png")
     rows = [
-        f"| {plots.LABELS[network]} | {s['runs']} | {s['levelled_within_20_s']} | {_fmt(s['mean_settle_s'])} | "
-        f"{_fmt(s['max_settle_s'])} | {_fmt(s['mean_std_deg'], 4)} | {_fmt(s['mean_travel_floor_s'])} |"
+        f"| {plots.LABELS[network]} | {s['runs']} | {s['levelled_within_20_s']} | {plots.fmt(s['mean_settle_s'])} | "
+        f"{plots.fmt(s['max_settle_s'])} | {plots.fmt(s['mean_std_deg'], 4)} | {plots.fmt(s['mean_travel_floor_s'])} |"
         for network, s in summary.items()
     ]
     _write(
@@ -101,8 +91,8 @@ def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -
     summary = doc["summary"] = sweep.summarise(results)
     plots.sweep_figure(results, out / "sweep_settling.png")
     rows = [
-        f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {_fmt(s['median_settle_s'])} | "
-        f"{_fmt(s['p90_settle_s'])} | {_fmt(s['max_settle_s'])} | {_fmt(s['median_excess_over_floor_s'])} |"
+        f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {plots.fmt(s['median_settle_s'])} | "
+        f"{plots.fmt(s['p90_settle_s'])} | {plots.fmt(s['max_settle_s'])} | {plots.fmt(s['median_excess_over_floor_s'])} |"
         for controller, s in summary.items()
     ]
     _write(
@@ -142,7 +132,7 @@ def run_training_noise(out: Path, seed: int, jobs: int | None) -> dict[str, obje
     summary = doc["summary"] = training_noise.summarise(models, results)
     rows = [
         f"| {row['tolerance_deg'][0]}-{row['tolerance_deg'][1]} | {row['pair_noise_rms_mm']:.1f} | {plots.LABELS[row['network']]} | "
-        f"{row['levelled_within_20_s']} of {row['runs']} | {_fmt(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} | "
+        f"{row['levelled_within_20_s']} of {row['runs']} | {plots.fmt(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} | "
         f"{row['mean_abs_tilt_after_10_s_deg']:.4f} |"
         for row in summary
     ]

@@ -16,6 +16,13 @@ from .runs import CONTROLLERS, RunResult
 LABELS = {"t2fnn": "T2FNN", "t1fnn": "T1FNN", "pi": "PI baseline"}
 
 
+def fmt(value: object, digits: int = 2) -> str:
+    """A number for the tables: None (never settled) reads "never"."""
+    if value is None:
+        return "never"
+    return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+
 def fig7(results: list[RunResult], start: tuple[float, float], path: Path) -> None:
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey="row")
     for col, network in enumerate(NETWORKS):

@@ -17,13 +17,9 @@ from t2fnn_core import IT2FNN, load_model, paper_model
 from t2fnn_core.tables import rule_table_markdown
 
 from .paper import PAPER_STARTS_DEG
-from .plots import LABELS
+from .plots import LABELS, fmt
 
 PAPER_SETTLE_S = 12.0  # "less than 0.2 deg in about 12 s" (Section 3)
-
-
-def _f(value: object, digits: int = 2) -> str:
-    return "never" if value is None else f"{value:.{digits}f}"
 
 
 def _sign_agreement(trained: IT2FNN, paper: IT2FNN) -> tuple[float, float]:
@@ -74,8 +70,8 @@ def write_report(
     ]
     for net, s in ps.items():
         lines.append(
-            f"| ours, {LABELS[net]} | {s['levelled_within_20_s']} of {s['runs']} | {_f(s['mean_settle_s'])} | "
-            f"{_f(s['max_settle_s'])} | {_f(s['mean_std_deg'], 4)} |"
+            f"| ours, {LABELS[net]} | {s['levelled_within_20_s']} of {s['runs']} | {fmt(s['mean_settle_s'])} | "
+            f"{fmt(s['max_settle_s'])} | {fmt(s['mean_std_deg'], 4)} |"
         )
     lines += [
         "",
@@ -91,7 +87,7 @@ def write_report(
                 r for r in paper["runs"] if r["network"] == net and tuple(r["initial_deg"]) == start
             ]
             settles = [r["settle_s"] for r in runs if r["settle_s"] is not None]
-            row.append(_f(float(np.mean(settles))) if len(settles) == len(runs) else "not all")
+            row.append(fmt(float(np.mean(settles))) if len(settles) == len(runs) else "not all")
         floor = np.mean(
             [r["travel_floor_s"] for r in paper["runs"] if tuple(r["initial_deg"]) == start]
         )
@@ -129,8 +125,8 @@ def write_report(
     ]
     for name, s in ss.items():
         lines.append(
-            f"| {LABELS[name]} | {100 * s['success_rate']:.0f} % | {_f(s['median_settle_s'])} | {_f(s['p90_settle_s'])} | "
-            f"{_f(s['max_settle_s'])} | {_f(s['median_excess_over_floor_s'])} |"
+            f"| {LABELS[name]} | {100 * s['success_rate']:.0f} % | {fmt(s['median_settle_s'])} | {fmt(s['p90_settle_s'])} | "
+            f"{fmt(s['max_settle_s'])} | {fmt(s['median_excess_over_floor_s'])} |"
         )
     lines += ["", "![sweep](figures/sweep_settling.png)", ""]
     if noise_dir is not None:
@@ -147,7 +143,7 @@ def write_report(
         lines += [
             f"`{DEFAULT_MODEL_PATH.name}`: trained by ILSE (lambda {training.get('forgetting')}, "
             f"P0 = {training.get('p0')} I) on {training.get('samples')} pairs, final RMSE "
-            f"{_f(training.get('rmse_mm'))} mm. {100 * share:.0f} % of the rule cells whose paper "
+            f"{fmt(training.get('rmse_mm'))} mm. {100 * share:.0f} % of the rule cells whose paper "
             f"midpoint exceeds 5 mm have the paper's sign; the median magnitude ratio "
             f"(ours / paper) over them is {magnitude:.2f}.",
             "",
@@ -206,7 +202,7 @@ def _training_noise_section(doc: dict) -> list[str]:
         tol = row["tolerance_deg"]
         lines.append(
             f"| {tol[0]}-{tol[1]} | {row['pairs']} | {row['pair_noise_rms_mm']:.1f} | {LABELS[row['network']]} | "
-            f"{row['levelled_within_20_s']} of {row['runs']} | {_f(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} |"
+            f"{row['levelled_within_20_s']} of {row['runs']} | {fmt(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} |"
         )
     ratios = []
     for tol in {tuple(row["tolerance_deg"]) for row in rows}:
@@ -236,7 +232,7 @@ def _discussion(ps: dict, ss: dict, std_ratio: float) -> list[str]:
         )
     )
     lines.append(
-        f"- **About 12 s**: ours settle in {_f(ps['t2fnn']['mean_settle_s'])} s on average. The floor set by "
+        f"- **About 12 s**: ours settle in {fmt(ps['t2fnn']['mean_settle_s'])} s on average. The floor set by "
         "the units' speed (10 mm/s, an assumption: the paper gives no actuator data) is close "
         "below that; the paper's rig was evidently slower or its loop more cautious, so the "
         "absolute time does not carry over, the requirement does."
@@ -250,7 +246,7 @@ def _discussion(ps: dict, ss: dict, std_ratio: float) -> list[str]:
     )
     lines.append(
         f"- **What the fuzzy inverse model buys** over the classical integral baseline on the same "
-        f"payloads: median settling {_f(t2['median_settle_s'])} s against {_f(pi['median_settle_s'])} s "
+        f"payloads: median settling {fmt(t2['median_settle_s'])} s against {fmt(pi['median_settle_s'])} s "
         f"({faster:+.2f} s); success {100 * t2['success_rate']:.0f} % (T2FNN), {100 * t1['success_rate']:.0f} % "
         f"(T1FNN), {100 * pi['success_rate']:.0f} % (PI). Its learned gain moves the units at full "
         "speed while far from level and needs no tuning to the payload; a well-tuned linear "
