@@ -3,8 +3,9 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+ROS_PACKAGES := t2fnn_core cable_rig_sim angle_sensor_sim leveling_controller
 
-.PHONY: venv test lint demo bench results clean
+.PHONY: venv test test-fast lint demo bench results clean
 
 venv: $(STAMP)
 
@@ -12,7 +13,10 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
-	$(PY) -m leveling_controller.ament
+	@# Each ROS package folder on sys.path: from the repository root its name would otherwise
+	@# import as an empty namespace package before the editable finder is asked.
+	printf '%s\n' $(addprefix $(CURDIR)/,$(ROS_PACKAGES)) > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/t2fnn_leveling_src.pth"
+	$(PY) -m leveling_controller.operations.ament
 	touch $(STAMP)
 
 lint: venv
@@ -22,8 +26,13 @@ lint: venv
 test: lint
 	$(PY) -m pytest -q
 
+# The inner loop: everything but the tests marked slow, under a minute.
+test-fast: venv
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -q -m "not slow"
+
 demo: venv
-	$(PY) -m leveling_controller.demo
+	$(PY) -m leveling_controller.operations.demo
 
 # One BLAS thread: the speed targets are per core.
 bench: venv

@@ -19,6 +19,8 @@ from leveling_controller.bag import recover
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
 
+pytestmark = pytest.mark.slow  # recorder processes killed mid-run
+
 TOPIC = "/rig/inclination"
 # 100 Hz Vector3Stamped with vector.x = sequence number, until killed.
 PUBLISHER = """

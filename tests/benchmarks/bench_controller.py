@@ -26,7 +26,12 @@ import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
-from leveling_controller.lockstep import EpisodeConfig, EpisodeResult, run_episode, run_loop
+from leveling_controller.evaluation.lockstep import (
+    EpisodeConfig,
+    EpisodeResult,
+    run_episode,
+    run_loop,
+)
 from leveling_controller.policy import (
     DEFAULT_MODEL_PATH,
     Decision,

@@ -27,6 +27,8 @@ from std_msgs.msg import Float64MultiArray
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.statics import solve_statics
 
+pytestmark = pytest.mark.slow  # separate processes with discovery
+
 BIN = Path(sys.executable).parent
 RTF = 3.0  # simulated seconds per wall second
 NOISE_DEG = 0.03

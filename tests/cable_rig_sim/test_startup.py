@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # one process start per bad parameter
+
 BIN = Path(sys.executable).parent
 
 

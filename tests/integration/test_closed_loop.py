@@ -15,8 +15,10 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from leveling_controller.lockstep import settling_time_s
+from leveling_controller.evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
+
+pytestmark = pytest.mark.slow  # three nodes in closed loop for tens of simulated seconds
 
 STROKE_M = 0.15
 

@@ -7,10 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # the demo supervisor and its processes
+
 
 def demo(tmp_path: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "leveling_controller.demo", "--output-dir", str(tmp_path),
+        [sys.executable, "-m", "leveling_controller.operations.demo", "--output-dir", str(tmp_path),
          "--bag-dir", str(tmp_path / "bags"), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

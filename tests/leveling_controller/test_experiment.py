@@ -8,15 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leveling_controller.experiment import main
-from leveling_controller.experiment.paper import (
+from leveling_controller.evaluation.experiment import main
+from leveling_controller.evaluation.experiment.paper import (
     PAPER_STARTS_DEG,
     across_run_std_deg,
     paper_specs,
     summarise,
 )
-from leveling_controller.experiment.runs import RunResult, RunSpec, run_one
-from leveling_controller.experiment.sweep import MAX_START_DEG, sweep_specs
+from leveling_controller.evaluation.experiment.runs import RunResult, RunSpec, run_one
+from leveling_controller.evaluation.experiment.sweep import MAX_START_DEG, sweep_specs
+
+pytestmark = pytest.mark.slow  # experiment protocols of many closed-loop runs
 
 
 def test_paper_specs_pair_networks_and_separate_runs() -> None:
@@ -139,8 +141,8 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
 
 
 def test_noise_protocol_pairs_seeds_and_summarises_per_level() -> None:
-    from leveling_controller.experiment.noise import NOISE_LEVELS_DEG, RUNS, noise_specs
-    from leveling_controller.experiment.noise import summarise as noise_summary
+    from leveling_controller.evaluation.experiment.noise import NOISE_LEVELS_DEG, RUNS, noise_specs
+    from leveling_controller.evaluation.experiment.noise import summarise as noise_summary
 
     specs = noise_specs(seed=2)
     assert len(specs) == len(NOISE_LEVELS_DEG) * RUNS * 2
@@ -183,7 +185,7 @@ def test_noise_protocol_pairs_seeds_and_summarises_per_level() -> None:
 
 
 def test_training_noise_trains_one_model_per_tolerance(tmp_path: Path, monkeypatch) -> None:
-    from leveling_controller.experiment import training_noise
+    from leveling_controller.evaluation.experiment import training_noise
     from t2fnn_core import IT2FNN
 
     monkeypatch.setattr(training_noise, "TOLERANCES_DEG", ((0.1, 0.3), (0.6, 1.5)))

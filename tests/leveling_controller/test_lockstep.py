@@ -9,9 +9,11 @@ import pytest
 
 from angle_sensor_sim.model import InclinometerParams
 from cable_rig_sim.physics import RigParams
-from leveling_controller.lockstep import EpisodeConfig, run_episode, settling_time_s
+from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode, settling_time_s
 from leveling_controller.policy import DEFAULT_MODEL_PATH, State, load_inverse_model
 from t2fnn_core import paper_model
+
+pytestmark = pytest.mark.slow  # closed-loop episodes of tens of simulated seconds
 
 PAPER_STARTS_DEG = [(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)]
 MODELS = {"paper t2fnn": paper_model(), "paper t1fnn": paper_model().to_t1()}

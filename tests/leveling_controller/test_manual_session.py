@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from leveling_controller.bag.reader import BagReader
-from leveling_controller.manual_session import (
+from leveling_controller.training.manual_session import (
     LOG_NAME,
     START_EPOCH_NS,
     TOPICS,
@@ -20,7 +20,9 @@ from leveling_controller.manual_session import (
     record_session,
     simulate_session,
 )
-from leveling_controller.pairs import Extraction, extract_pairs, read_bag_series
+from leveling_controller.training.pairs import Extraction, extract_pairs, read_bag_series
+
+pytestmark = pytest.mark.slow  # simulated manual sessions of many adjustments
 
 # A hurried operator now and then, so that the session holds starts to reject.
 OPERATOR = OperatorParams(impatience=0.2)

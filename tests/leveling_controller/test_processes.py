@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from leveling_controller import ament
+from leveling_controller.operations import ament
+
+pytestmark = pytest.mark.slow  # separate processes with discovery
 
 BIN = Path(sys.executable).parent
 ALL_EXECUTABLES = {

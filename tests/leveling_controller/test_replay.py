@@ -16,14 +16,14 @@ import pytest
 
 from leveling_controller.bag.reader import BagReader
 from leveling_controller.bag.writer import BagWriter
-from leveling_controller.policy import load_inverse_model
-from leveling_controller.replay import (
+from leveling_controller.evaluation.replay import (
     ReplayOptions,
     ReplayResult,
     read_events,
     replay_bag,
 )
-from leveling_controller.replay_cli import CSV_NAME, PNG_NAME, main
+from leveling_controller.evaluation.replay_cli import CSV_NAME, PNG_NAME, main
+from leveling_controller.policy import load_inverse_model
 
 TOPICS = (
     "/clock",

@@ -9,14 +9,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leveling_controller.manual_session import OperatorParams, SessionConfig, record_session
-from leveling_controller.pairs import AngleSeries, JointSeries, extract_pairs
-from leveling_controller.train import PAPER_START_ANGLES_DEG, main
+from leveling_controller.training.manual_session import (
+    OperatorParams,
+    SessionConfig,
+    record_session,
+)
+from leveling_controller.training.pairs import AngleSeries, JointSeries, extract_pairs
+from leveling_controller.training.train import PAPER_START_ANGLES_DEG, main
 from t2fnn_core import IT2FNN
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED_BAG = REPO / "bags" / "manual_session"
-SHIPPED_MODEL = REPO / "leveling_controller" / "models" / "t2fnn_trained.json"
+SHIPPED_MODEL = (
+    REPO / "leveling_controller" / "leveling_controller" / "models" / "t2fnn_trained.json"
+)
 
 
 # ----------------------------------------------------------------------- hand-made recordings
@@ -187,6 +193,7 @@ def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]
     return code, out, err
 
 
+@pytest.mark.slow
 def test_train_end_to_end_writes_every_output(
     small_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -278,13 +285,14 @@ def test_shipped_rule_tables_have_the_papers_sign_pattern(shipped: IT2FNN) -> No
         assert 25 < means[1] < 45 and -45 < means[3] < -25
 
 
+@pytest.mark.slow
 def test_shipped_model_levels_the_papers_start_angles(shipped: IT2FNN) -> None:
     """Its output is close to the change the rig's statics need (default CoG depth 0.2 m)."""
     from dataclasses import replace
 
     from cable_rig_sim.params import RigParams
     from cable_rig_sim.statics import resolve_cog_offset
-    from leveling_controller.manual_session import level_position_m
+    from leveling_controller.training.manual_session import level_position_m
 
     for theta in PAPER_START_ANGLES_DEG:
         params = replace(RigParams(), initial_tilt_deg=theta)
@@ -294,6 +302,7 @@ def test_shipped_model_levels_the_papers_start_angles(shipped: IT2FNN) -> None:
         assert np.all(np.abs(u - true_mm) <= 0.15 * np.abs(true_mm) + 3.0), (theta, u, true_mm)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not SHIPPED_BAG.is_dir(), reason="the shipped bag is not in this checkout")
 def test_shipped_model_is_what_the_shipped_bag_trains(
     shipped: IT2FNN, tmp_path: Path, capsys: pytest.CaptureFixture[str]

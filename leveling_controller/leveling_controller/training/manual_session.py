@@ -8,7 +8,7 @@ it drives the rig physics and the inclinometer model in lockstep and hands every
 the real rig would publish to a callback. ``record_session`` turns those into a rosbag2-style
 MCAP bag, and the CLI ships one::
 
-    python -m leveling_controller.manual_session --out bags/manual_session --adjustments 520
+    python -m leveling_controller.training.manual_session --out bags/manual_session --adjustments 520
 
 The generator's own ground truth (what the operator read, what the rig needed) is returned
 and written as ``operator_log.csv`` next to the bag's files; the bag topics never carry it.
@@ -457,7 +457,8 @@ def main(argv: list[str] | None = None) -> int:
     from leveling_controller.bag.errors import BagError
 
     parser = argparse.ArgumentParser(
-        prog="python -m leveling_controller.manual_session", description=__doc__.split("\n")[0]
+        prog="python -m leveling_controller.training.manual_session",
+        description=__doc__.split("\n")[0],
     )
     parser.add_argument("--out", type=Path, required=True, help="bag directory to create")
     parser.add_argument("--adjustments", type=int, default=SessionConfig.adjustments)

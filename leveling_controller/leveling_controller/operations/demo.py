@@ -1,4 +1,4 @@
-"""``python -m leveling_controller.demo``: level the payload from (5.8, 2.7) deg, live.
+"""``python -m leveling_controller.operations.demo``: level the payload from (5.8, 2.7) deg, live.
 
 A small supervisor (ros2 launch is not on PyPI): starts ``angle-sensor-sim``,
 ``leveling-controller`` (disabled, on sim time) and ``cable-rig-sim`` (on /clock at
@@ -27,7 +27,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from leveling_controller.lockstep import settling_time_s
+from leveling_controller.evaluation.lockstep import settling_time_s
 
 BIN = Path(sys.executable).parent
 BAND_DEG = 0.2
@@ -204,7 +204,9 @@ class _Stop:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m leveling_controller.demo", description=__doc__)
+    p = argparse.ArgumentParser(
+        prog="python -m leveling_controller.operations.demo", description=__doc__
+    )
     p.add_argument("--duration", type=float, default=20.0, help="simulated s after enable")
     p.add_argument("--rtf", type=float, default=2.0, help="simulated s per wall s")
     p.add_argument("--network", choices=("t2fnn", "t1fnn"), default="t2fnn")

@@ -1,7 +1,7 @@
 """Noisy training data: models trained from sloppier operators, T2FNN against T1FNN.
 
 The paper's third source of uncertainty is the training data itself, taken from manual
-adjustment. Here the operator of the simulated session (leveling_controller.manual_session)
+adjustment. Here the operator of the simulated session (leveling_controller.training.manual_session)
 leaves each payload "level" within a tolerance drawn from a range; a wider range gives
 noisier (theta, u) pairs. For each range a session is simulated, the pairs are the
 operator's own read angle and the units' change (what t2fnn-train extracts from the bag,
@@ -16,7 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from leveling_controller.manual_session import OperatorParams, SessionConfig, simulate_session
+from leveling_controller.training.manual_session import (
+    OperatorParams,
+    SessionConfig,
+    simulate_session,
+)
 from t2fnn_core import paper_model, train_ilse
 
 from .paper import NETWORKS, across_run_std_deg

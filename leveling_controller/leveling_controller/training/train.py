@@ -3,7 +3,7 @@
     t2fnn-train BAG --out DIR [--forgetting 0.9] [--p0 100] [--passes 1] [--network-preset paper]
 
 Extracts the experiential (theta, u) pairs from the bag's angle and joint-state topics
-(leveling_controller.pairs), trains the consequent interval weights by ILSE as the paper
+(leveling_controller.training.pairs), trains the consequent interval weights by ILSE as the paper
 does (Section 2.3: w0 = 0, P0 = p0 I, forgetting lambda; the paper's antecedents), and
 writes into DIR:
 

@@ -8,7 +8,7 @@ console script does. Executable names use underscores (``cable-rig-sim`` ->
 ``cable_rig_sim``), so ``ros2 run leveling_controller leveling_controller`` works with
 AMENT_PREFIX_PATH containing the prefix.
 
-    python -m leveling_controller.ament [--prefix PREFIX]   # default: this venv
+    python -m leveling_controller.operations.ament [--prefix PREFIX]   # default: this venv
 """
 
 from __future__ import annotations
@@ -64,11 +64,11 @@ def executables() -> list[Executable]:
 
 
 def package_xml(package: str) -> Path:
-    """The package.xml that lives in the package's directory."""
+    """The package.xml of the ROS package folder that holds the Python package."""
     spec = importlib.util.find_spec(package)
     if spec is None or not spec.submodule_search_locations:
         raise AmentInstallError(f"package {package} is not importable")
-    path = Path(next(iter(spec.submodule_search_locations))) / "package.xml"
+    path = Path(next(iter(spec.submodule_search_locations))).parent / "package.xml"
     if not path.is_file():
         raise AmentInstallError(f"{path}: missing (every package ships its package.xml)")
     return path
@@ -78,7 +78,7 @@ def wrapper_text(exe: Executable, python: str = sys.executable) -> str:
     """The script installed as ``lib/<package>/<name>``."""
     return (
         f"#!{python}\n"
-        f"# ros2 run {exe.package} {exe.name}: written by leveling_controller.ament\n"
+        f"# ros2 run {exe.package} {exe.name}: written by leveling_controller.operations.ament\n"
         "import sys\n"
         f"from {exe.module} import {exe.function}\n"
         f"sys.exit({exe.function}())\n"
@@ -109,7 +109,7 @@ def install(prefix: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m leveling_controller.ament", description=__doc__.split("\n")[0]
+        prog="python -m leveling_controller.operations.ament", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--prefix", type=Path, default=Path(sys.prefix), help="install prefix")
     args = parser.parse_args(argv)

@@ -22,8 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from leveling_controller.bag.cli import run_cli
+from leveling_controller.evaluation.replay import (
+    ReplayOptions,
+    ReplayResult,
+    StepRecord,
+    replay_bag,
+)
 from leveling_controller.policy import NETWORKS, PolicyConfig, load_inverse_model, model_source
-from leveling_controller.replay import ReplayOptions, ReplayResult, StepRecord, replay_bag
 from t2fnn_core import ModelFileError
 
 PROG = "leveling-replay"

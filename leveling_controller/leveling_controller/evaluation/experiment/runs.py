@@ -15,7 +15,7 @@ import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
-from leveling_controller.lockstep import EpisodeConfig, run_episode, run_loop
+from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode, run_loop
 from leveling_controller.policy import InverseModel, load_inverse_model
 
 from .baseline import CrossedPI

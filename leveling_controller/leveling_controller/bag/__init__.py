@@ -1,0 +1,26 @@
+"""rosbag2-compatible MCAP bags: reading, writing, recording, playing and recovering.
+
+A library of its own: it imports nothing else of the project, so any ROS 2 Python code can
+use it. rclpy is imported only where a function needs it (recording, playing, decoding).
+Recovery is the `recover` module (`bag-recover`).
+
+    from leveling_controller.bag import BagReader, BagWriter, Recorder, Player, BagError
+"""
+
+from .errors import BagError
+from .play import Player
+from .reader import BagMessage, BagReader
+from .record import Recorder
+from .topic import Topic
+from .writer import BagWriter, McapFile
+
+__all__ = [
+    "BagError",
+    "BagMessage",
+    "BagReader",
+    "BagWriter",
+    "McapFile",
+    "Player",
+    "Recorder",
+    "Topic",
+]

@@ -1,0 +1,1 @@
+"""Evaluating controllers offline: the lockstep runner, bag replay and the paper's experiments."""

@@ -1,0 +1,1 @@
+"""Learning the inverse model from data: the simulated manual session, pair extraction, the trainer CLI."""

@@ -1,0 +1,91 @@
+"""The folder tree is the architecture: these tests keep each layer's imports pointing down.
+
+Every import statement is read from the source (module level and inside functions), so a
+lazy import cannot hide a dependency.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PROJECT = ("t2fnn_core", "cable_rig_sim", "angle_sensor_sim", "leveling_controller")
+CONTROLLER = REPO / "leveling_controller" / "leveling_controller"
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Absolute names of every module imported in the file (relative imports resolved)."""
+    # <ROS package folder>/<python package>/.../module.py
+    package = ".".join(path.relative_to(REPO).parts[1:-1])
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                parts = parts[: len(parts) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
+            names.add(base)
+            names.update(f"{base}.{alias.name}" for alias in node.names)
+    return names
+
+
+def sources(folder: Path) -> list[Path]:
+    return sorted(folder.rglob("*.py"))
+
+
+def test_the_package_name_of_a_module_is_read_from_its_path() -> None:
+    # Guards the resolution of relative imports that the checks below rely on.
+    reader = CONTROLLER / "bag" / "reader.py"
+    assert "leveling_controller.bag.errors" in imported_modules(reader)
+
+
+@pytest.mark.parametrize("module", ["node.py", "policy.py"])
+def test_the_controller_imports_nothing_from_training_evaluation_or_operations(
+    module: str,
+) -> None:
+    roles = ("training", "evaluation", "operations")
+    bad = {
+        name
+        for name in imported_modules(CONTROLLER / module)
+        if any(name.startswith(f"leveling_controller.{role}") for role in roles)
+    }
+    assert not bad, f"{module} imports {sorted(bad)}"
+
+
+def test_the_bag_library_imports_nothing_of_the_project() -> None:
+    for path in sources(CONTROLLER / "bag"):
+        bad = {
+            name
+            for name in imported_modules(path)
+            if name.split(".")[0] in PROJECT and not name.startswith("leveling_controller.bag")
+        }
+        assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        *sources(REPO / "t2fnn_core" / "t2fnn_core"),
+        REPO / "cable_rig_sim" / "cable_rig_sim" / "physics.py",
+        REPO / "angle_sensor_sim" / "angle_sensor_sim" / "model.py",
+        CONTROLLER / "policy.py",
+    ],
+    ids=lambda p: str(p.relative_to(REPO)),
+)
+def test_pure_modules_import_no_ros(path: Path) -> None:
+    ros = {
+        name for name in imported_modules(path) if name.split(".")[0] in ("rclpy", "rcl_interfaces")
+    }
+    assert not ros, f"{path.relative_to(REPO)} imports {sorted(ros)}"
+
+
+def test_the_core_imports_no_other_package_of_the_project() -> None:
+    for path in sources(REPO / "t2fnn_core" / "t2fnn_core"):
+        bad = {n for n in imported_modules(path) if n.split(".")[0] in PROJECT[1:]}
+        assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
