@@ -3,13 +3,14 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-ROS_PACKAGES := t2fnn_core cable_rig_sim angle_sensor_sim leveling_controller
+# Every folder with a package.xml is a ROS package (colcon finds the same ones).
+ROS_PACKAGES := $(patsubst %/package.xml,%,$(wildcard */package.xml))
 
 .PHONY: venv test test-fast lint demo bench results clean
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt pyproject.toml
+$(STAMP): requirements.txt pyproject.toml leveling_controller/leveling_controller/operations/ament.py
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
@@ -32,7 +33,7 @@ test-fast: venv
 	$(PY) -m pytest -q -m "not slow"
 
 demo: venv
-	$(PY) -m leveling_controller.operations.demo
+	$(VENV)/bin/leveling-demo
 
 # One BLAS thread: the speed targets are per core.
 bench: venv

@@ -1,12 +1,16 @@
 """Install the project's executables where ``ros2 run`` looks for them (no colcon here).
 
-For each of the four packages: ``<prefix>/share/ament_index/resource_index/packages/<pkg>``
-(the ament index marker), ``<prefix>/share/<pkg>/package.xml`` and, for every console script
+For each ROS package of the source tree (every top-level folder with a ``package.xml``
+beside the Python package of the same name): ``<prefix>/share/ament_index/resource_index/
+packages/<pkg>`` (the ament index marker), ``<prefix>/share/<pkg>/package.xml``, its
+``launch/`` and ``config/`` folders as symlinks to the source (edits take effect at once, as
+with ``colcon build --symlink-install``) and, for every console script
 of the project whose entry point lives in the package, ``<prefix>/lib/<pkg>/<exe>``: a
 small Python script with this interpreter that calls the entry point, exactly what pip's
 console script does. Executable names use underscores (``cable-rig-sim`` ->
 ``cable_rig_sim``), so ``ros2 run leveling_controller leveling_controller`` works with
-AMENT_PREFIX_PATH containing the prefix.
+AMENT_PREFIX_PATH containing the prefix, and ``$(find-pkg-share pkg)`` finds the launch
+and parameter files. colcon builds the same layout from each package's setup.py.
 
     python -m leveling_controller.operations.ament [--prefix PREFIX]   # default: this venv
 """
@@ -22,8 +26,21 @@ from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 DISTRIBUTION = "t2fnn-leveling"
-PACKAGES = ("t2fnn_core", "cable_rig_sim", "angle_sensor_sim", "leveling_controller")
+SOURCE_ROOT = Path(__file__).resolve().parents[3]  # the folder holding the package folders
 MARKER_DIR = Path("share/ament_index/resource_index/packages")
+SHARED_DIRS = ("launch", "config")
+
+
+def ros_packages(root: Path = SOURCE_ROOT) -> list[str]:
+    """The ROS packages under root: folders with a package.xml and a Python package inside."""
+    return sorted(
+        xml.parent.name
+        for xml in root.glob("*/package.xml")
+        if (xml.parent / xml.parent.name).is_dir()
+    )
+
+
+PACKAGES = tuple(ros_packages())
 
 
 class AmentInstallError(RuntimeError):
@@ -96,6 +113,15 @@ def install(prefix: Path) -> list[Path]:
         share.parent.mkdir(parents=True, exist_ok=True)
         share.write_bytes(package_xml(package).read_bytes())
         written += [marker, share]
+        for folder in SHARED_DIRS:
+            source = package_xml(package).parent / folder
+            link = share.parent / folder
+            if source.is_dir():
+                if link.is_symlink() or link.is_file():
+                    link.unlink()
+                if not link.exists():
+                    link.symlink_to(source, target_is_directory=True)
+                written.append(link)
     for exe in executables():
         path = prefix / "lib" / exe.package / exe.name
         path.parent.mkdir(parents=True, exist_ok=True)

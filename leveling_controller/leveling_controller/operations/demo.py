@@ -1,13 +1,21 @@
-"""``python -m leveling_controller.operations.demo``: level the payload from (5.8, 2.7) deg, live.
+"""``leveling-demo`` (``make demo``): level payloads live, the stack started from its launch file.
 
-A small supervisor (ros2 launch is not on PyPI): starts ``angle-sensor-sim``,
-``leveling-controller`` (disabled, on sim time) and ``cable-rig-sim`` (on /clock at
-``--rtf`` times real time) as separate processes on a domain id of their own with
-localhost discovery; waits until the controller receives angles and joint states; enables
-it (t = 0 of the run); shows a progress line; records the run to ``bags/`` with the bag
-recorder; stops every process in order with SIGINT (also on Ctrl-C); prints the settling
-time and final angles and draws theta(t) and u(t) to a PNG under ``--output-dir``.
-Exit code 0 when the true tilt stays below 0.2 deg from at most 20 s on.
+A small supervisor (``ros2 launch`` is not on PyPI): reads ``leveling.launch.xml`` from
+``$(find-pkg-share leveling_controller)/launch`` with the project's own interpreter
+(`launch_file`), once per rig with the rig's namespace and start tilt, and starts the
+processes it lists (rig, sensor, controller; the controller disabled, on the rig's
+simulated clock at ``--rtf`` times real time) on a domain id of their own with localhost
+discovery; waits until every controller receives angles and joint states; enables them
+(t = 0 of each run); shows a progress line; records each rig's topics to its own bag under
+``bags/``; stops every process in order with SIGINT (also on Ctrl-C); prints the settling
+time and final angles per rig and draws theta(t) and u(t) to a PNG under ``--output-dir``.
+
+``--rigs 2`` levels two rigs side by side in one domain, in namespaces ``/cellA`` and
+``/cellB`` from different start tilts, each on its own clock (``<ns>/clock``), and checks
+that the sets do not talk to each other: every topic of a set's nodes lies in its
+namespace, and each bag holds only its own namespace's topics (and /diagnostics).
+Exit code 0 when every true tilt stays below 0.2 deg from at most 20 s on (and, with
+several rigs, no cross-talk was seen).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import argparse
 import math
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -28,10 +37,21 @@ from typing import IO, Any
 import numpy as np
 
 from leveling_controller.evaluation.lockstep import settling_time_s
+from leveling_controller.operations import launch_file
+from leveling_controller.training.train import PAPER_START_ANGLES_DEG
 
-BIN = Path(sys.executable).parent
 BAND_DEG = 0.2
 DEADLINE_S = 20.0
+LAUNCH_FILE = "launch/leveling.launch.xml"
+# Short names for the nodes of leveling.launch.xml in the demo's messages.
+ROLES = {
+    "cable_rig_sim": "rig",
+    "angle_sensor_sim": "sensor",
+    "leveling_controller": "controller",
+    "bag_recorder": "recorder",
+}
+# Names every node has outside its namespace, by ROS convention.
+GLOBAL_TOPICS = frozenset({"/diagnostics", "/rosout", "/parameter_events"})
 
 
 @dataclass
@@ -89,8 +109,49 @@ class Series:
         return self.true[-1][0] if self.true else 0.0
 
 
-def _observer(context: Any, series: Series) -> Any:
-    """The supervisor's own node: records what the progress line and the plot need."""
+@dataclass
+class Rig:
+    """One node set (rig, sensor, controller) in its namespace, and what it is observed doing."""
+
+    namespace: str  # "" or e.g. "/cellA"
+    tilt_deg: tuple[float, float]
+    plan: launch_file.LaunchPlan
+    children: list[Child]
+    series: Series = field(default_factory=Series)
+    t0_s: float = math.nan
+    writer: Any = None
+    recorder: Any = None
+
+    @property
+    def label(self) -> str:
+        return self.namespace.strip("/")
+
+    def prefix(self) -> str:
+        """Message prefix: none for a single rig in the root namespace."""
+        return f"{self.namespace}: " if self.namespace else ""
+
+    def controller_fqn(self) -> str:
+        return next(p.fqn for p in self.plan.processes if ROLES.get(p.name) == "controller")
+
+
+def is_controller_status(name: str, fqn: str) -> bool:
+    """Whether a /diagnostics status is the controller's at fqn.
+
+    Status names that carry the node's fully qualified name are matched on it; the fixed
+    name of an unnamespaced controller is accepted for that controller only.
+    """
+    from leveling_controller.node import STATUS_NAME
+
+    if re.search(rf"(?<![\w/]){re.escape(fqn)}(?![\w/])", name):
+        return True
+    return name == STATUS_NAME and fqn == "/leveling_controller"
+
+
+def _observer(context: Any, rig: Rig) -> Any:
+    """The supervisor's node in the rig's namespace: what the progress line and plot need.
+
+    Topic names are relative, as the nodes' own are: they resolve in the rig's namespace.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
@@ -98,7 +159,8 @@ def _observer(context: Any, series: Series) -> Any:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from leveling_controller.node import STATUS_NAME
+    series = rig.series
+    fqn = rig.controller_fqn()
 
     def stamp(msg: Any) -> float:
         return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
@@ -123,17 +185,22 @@ def _observer(context: Any, series: Series) -> Any:
 
     def on_diagnostics(m: DiagnosticArray) -> None:
         for status in m.status:
-            if status.name == STATUS_NAME:
+            if is_controller_status(status.name, fqn):
                 series.controller_values = {kv.key: kv.value for kv in status.values}
                 series.state = series.controller_values.get("state", "-")
 
-    node = Node("leveling_demo", context=context, start_parameter_services=False)
+    node = Node(
+        "leveling_demo",
+        namespace=rig.namespace or None,
+        context=context,
+        start_parameter_services=False,
+    )
     sub = node.create_subscription
-    sub(Vector3Stamped, "/rig/true_inclination", on_true, 100)
-    sub(Vector3Stamped, "/rig/inclination", on_measured, qos_profile_sensor_data)
-    sub(JointState, "/rig/joint_states", on_joints, 100)
-    sub(Float64MultiArray, "/rig/position_commands", on_command, 100)
-    sub(Float64MultiArray, "/leveling/output", on_output, 100)
+    sub(Vector3Stamped, "rig/true_inclination", on_true, 100)
+    sub(Vector3Stamped, "rig/inclination", on_measured, qos_profile_sensor_data)
+    sub(JointState, "rig/joint_states", on_joints, 100)
+    sub(Float64MultiArray, "rig/position_commands", on_command, 100)
+    sub(Float64MultiArray, "leveling/output", on_output, 100)
     sub(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
     return node
 
@@ -204,63 +271,119 @@ class _Stop:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m leveling_controller.operations.demo", description=__doc__
-    )
+    p = argparse.ArgumentParser(prog="leveling-demo", description=__doc__.split("\n\n")[0])
+    p.add_argument("--rigs", type=int, choices=range(1, 5), default=1, help="rigs side by side")
     p.add_argument("--duration", type=float, default=20.0, help="simulated s after enable")
     p.add_argument("--rtf", type=float, default=2.0, help="simulated s per wall s")
     p.add_argument("--network", choices=("t2fnn", "t1fnn"), default="t2fnn")
     p.add_argument("--model-path", default="", help="model file (default: shipped/paper)")
-    p.add_argument("--tilt", type=float, nargs=2, default=(5.8, 2.7), metavar=("TX", "TY"))
+    p.add_argument(
+        "--tilt",
+        type=float,
+        nargs=2,
+        action="append",
+        metavar=("TX", "TY"),
+        help="start tilt of the next rig, deg (repeat per rig; default: the paper's starts)",
+    )
+    p.add_argument(
+        "--launch-arg",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="another argument of leveling.launch.xml for every rig, e.g. payload_mass_kg:=60.0",
+    )
     p.add_argument("--output-dir", type=Path, default=Path("out/demo"), help="PNG and logs")
-    p.add_argument("--bag-dir", type=Path, default=Path("bags"), help="where the bag goes")
-    p.add_argument("--no-bag", action="store_true", help="do not record a bag")
+    p.add_argument("--bag-dir", type=Path, default=Path("bags"), help="where the bags go")
+    p.add_argument("--no-bag", action="store_true", help="do not record bags")
     return p
+
+
+def launch_arguments(
+    args: argparse.Namespace, namespace: str, tilt: tuple[float, float]
+) -> dict[str, str]:
+    """The arguments of leveling.launch.xml for one rig of the demo."""
+    extra = dict(a.split(":=", 1) for a in args.launch_arg)
+    return {
+        **extra,
+        "namespace": namespace,
+        "network": args.network,
+        "model_path": args.model_path,
+        "enabled": "false",  # the supervisor enables once everything is connected
+        "tilt_x_deg": repr(tilt[0]),
+        "tilt_y_deg": repr(tilt[1]),
+        "real_time_factor": repr(args.rtf),
+        "use_sim_time": "true",
+        "clock": "clock" if namespace else "/clock",  # one simulated clock per rig
+        "record": "false",  # the supervisor records in-process (below)
+    }
+
+
+def make_rigs(args: argparse.Namespace, logs: Path) -> list[Rig]:
+    """One node set per rig from the launch file, namespaced when there are several.
+
+    Raises:
+        LaunchFileError, LookupError: the launch file or an executable is not found or bad.
+    """
+    tilts = [tuple(t) for t in args.tilt or []]
+    tilts += [t for t in PAPER_START_ANGLES_DEG if t not in tilts][: max(args.rigs - len(tilts), 0)]
+    path = launch_file.find_package_share("leveling_controller") / LAUNCH_FILE
+    rigs = []
+    for i, tilt in enumerate(tilts[: args.rigs]):
+        namespace = f"/cell{chr(ord('A') + i)}" if args.rigs > 1 else ""
+        plan = launch_file.load(path, launch_arguments(args, namespace, tilt))
+        log_prefix = f"{namespace.strip('/')}_" if namespace else ""
+        children = [
+            Child(
+                ROLES.get(p.name, p.name),
+                [str(launch_file.find_executable(p.package, p.executable)), *p.arguments],
+                logs / f"{log_prefix}{p.name}.log",
+            )
+            for p in plan.processes
+        ]
+        rigs.append(Rig(namespace, tilt, plan, children))
+    return rigs
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    bad_args = [a for a in args.launch_arg if ":=" not in a]
+    if bad_args:
+        print(f"demo: --launch-arg {bad_args[0]!r}: expected NAME:=VALUE", file=sys.stderr)
+        return 2
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     logs = args.output_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
+    try:
+        rigs = make_rigs(args, logs)
+    except (launch_file.LaunchFileError, LookupError) as error:
+        print(f"demo: {error}", file=sys.stderr)
+        return 2
     domain = random.randint(120, 220)  # unique enough; discovery stays on this host anyway
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    tilt = f"[{args.tilt[0]}, {args.tilt[1]}]"
-    ros = "--ros-args"
-    children = [
-        Child("sensor", [str(BIN / "angle-sensor-sim"), ros], logs / "angle_sensor_sim.log"),
-        Child(
-            "controller",
-            [str(BIN / "leveling-controller"), ros, "-p", "use_sim_time:=true",
-             "-p", "enabled:=false", "-p", f"network:={args.network}"]
-            + (["-p", f"model_path:={args.model_path}"] if args.model_path else []),
-            logs / "leveling_controller.log",
-        ),
-        Child(
-            "rig",
-            [str(BIN / "cable-rig-sim"), ros, "-p", f"initial_tilt_deg:={tilt}",
-             "-p", "publish_clock:=true", "-p", f"real_time_factor:={args.rtf}"],
-            logs / "cable_rig_sim.log",
-        ),
-    ]  # fmt: skip
-    missing = [c.argv[0] for c in children if not Path(c.argv[0]).exists()]
-    if missing:
-        print(f"demo: missing entry scripts {missing}: run `make venv`", file=sys.stderr)
-        return 2
     stop = _Stop()
-    print(f"demo: domain {domain}, logs in {logs}; starting sensor, controller, rig")
-    for child in children:
-        child.start(env)
+    names = ", ".join(c.name for c in rigs[0].children)
+    where = ", ".join(r.namespace for r in rigs if r.namespace)
+    print(
+        f"demo: domain {domain}, logs in {logs}; starting {names}"
+        + (f" in {where}" if where else "")
+    )
+    for rig in rigs:
+        for child in rig.children:
+            child.start(env)
     try:
-        return _supervise(args, children, stop, stamp)
+        return _supervise(args, rigs, stop, stamp)
     finally:
-        codes = {c.name: c.stop() for c in reversed(children[:2])} | {"rig": children[2].stop()}
-        bad = {n: c for n, c in codes.items() if c not in (0, None)}
-        print(f"demo: stopped {', '.join(codes)}" + (f"; exit codes {bad}" if bad else " cleanly"))
+        for rig in rigs:  # each set in reverse launch order: the rig, the clock, stops last
+            codes = {c.name: c.stop() for c in reversed(rig.children)}
+            bad = {n: c for n, c in codes.items() if c not in (0, None)}
+            print(
+                f"demo: {rig.prefix()}stopped {', '.join(codes)}"
+                + (f"; exit codes {bad}" if bad else " cleanly")
+            )
 
 
-def _supervise(args: argparse.Namespace, children: list[Child], stop: _Stop, stamp: str) -> int:
+def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: str) -> int:
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -272,19 +395,20 @@ def _supervise(args: argparse.Namespace, children: list[Child], stop: _Stop, sta
 
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    series = Series()
-    node = _observer(context, series)
     executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    writer = recorder = None
-    bag_path = args.bag_dir / f"demo_{stamp}"
-    if not args.no_bag:
-        writer = BagWriter(bag_path, compression="zstd")
-        writer.open()
-        rec_node = rclpy.create_node("bag_recorder", context=context)
-        recorder = Recorder(rec_node, writer, regex="^/(rig|leveling)/|^/(diagnostics|clock)$")
+    observers = [_observer(context, rig) for rig in rigs]
+    for node in observers:
+        executor.add_node(node)
+    for rig in rigs if not args.no_bag else []:
+        rig.writer = BagWriter(_bag_path(args, rig, stamp), compression="zstd")
+        rig.writer.open()
+        rec_node = rclpy.create_node(
+            "bag_recorder", namespace=rig.namespace or None, context=context
+        )
+        rig.recorder = Recorder(rec_node, rig.writer, regex=rig.plan.variables["record_regex"])
         executor.add_node(rec_node)
-    tty = sys.stdout.isatty()
+    processes = [c for rig in rigs for c in rig.children]
+    tty = sys.stdout.isatty() and len(rigs) == 1
 
     def spin_for(seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -292,51 +416,93 @@ def _supervise(args: argparse.Namespace, children: list[Child], stop: _Stop, sta
             executor.spin_once(timeout_sec=0.01)
 
     def dead() -> Child | None:
-        return next((c for c in children if c.proc and c.proc.poll() is not None), None)
+        return next((c for c in processes if c.proc and c.proc.poll() is not None), None)
+
+    def housekeeping() -> None:
+        for rig in rigs:
+            if rig.recorder is not None:
+                rig.recorder.poll_topics()
+                rig.writer.flush()
 
     try:
-        # 1. Wait until the controller hears the sensor and the rig (its diagnostics say so).
+        # 1. Wait until every controller hears its sensor and its rig (its diagnostics say so).
         deadline = time.monotonic() + 30.0
-        while not _connected(series):
+        while not all(_connected(rig.series) for rig in rigs):
             if stop.requested or dead() or time.monotonic() > deadline:
                 return _abort(stop, dead(), "the nodes did not connect within 30 s")
             spin_for(0.1)
-            if recorder is not None:
-                recorder.poll_topics()
-        # 2. Enable: t = 0 of the run.
-        client = node.create_client(SetBool, "/leveling_controller/enable")
-        if not client.wait_for_service(timeout_sec=10.0):
-            return _abort(stop, dead(), "no /leveling_controller/enable service")
-        future = client.call_async(SetBool.Request(data=True))
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        t0_s = series.now_s
-        print(f"demo: controller enabled at sim time {t0_s:.2f} s ({future.result().message})")
-        # 3. Run, with a progress line and the recorder's housekeeping.
+            housekeeping()
+        # 2. Enable: t = 0 of each run.
+        for rig, node in zip(rigs, observers, strict=True):
+            client = node.create_client(SetBool, "leveling_controller/enable")
+            if not client.wait_for_service(timeout_sec=10.0):
+                return _abort(stop, dead(), f"no {client.srv_name} service")
+            future = client.call_async(SetBool.Request(data=True))
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            rig.t0_s = rig.series.now_s
+            print(
+                f"demo: {rig.prefix()}controller enabled at sim time {rig.t0_s:.2f} s "
+                f"({future.result().message})"
+            )
+        # 3. Run, with a progress line and the recorders' housekeeping.
         next_show = next_poll = time.monotonic()
-        while series.now_s - t0_s < args.duration:
+        while min(rig.series.now_s - rig.t0_s for rig in rigs) < args.duration:
             if stop.requested or dead():
                 return _abort(stop, dead(), "")
             spin_for(0.05)
             now = time.monotonic()
-            if recorder is not None and writer is not None and now >= next_poll:
-                recorder.poll_topics()
-                writer.flush()
+            if now >= next_poll:
+                housekeeping()
                 next_poll = now + 1.0
             if now >= next_show:
-                line = progress_line(series, t0_s)
-                print(("\r" + line + "  ") if tty else line, end="" if tty else "\n", flush=True)
+                for rig in rigs:
+                    line = rig.prefix() + progress_line(rig.series, rig.t0_s)
+                    print(
+                        ("\r" + line + "  ") if tty else line, end="" if tty else "\n", flush=True
+                    )
                 next_show = now + (0.2 if tty else 2.0)
         if tty:
             print()
-        png = args.output_dir / f"leveling_{stamp}.png"
-        title = f"{args.network} inverse control from ({args.tilt[0]:g}, {args.tilt[1]:g}) deg"
-        return _report(series, t0_s, png, title, bag_path, writer)
+        talk = cross_talk(observers[0], rigs) if len(rigs) > 1 else []
+        codes = [_report(args, rig, stamp) for rig in rigs]
+        for line in talk:
+            print(f"cross-talk: {line}")
+        if len(rigs) > 1 and not talk:
+            print(f"no cross-talk: every topic of each set's nodes and bag lies in its namespace "
+                  f"(besides {', '.join(sorted(GLOBAL_TOPICS))})")  # fmt: skip
+        return max(codes) if not talk else 1
     finally:
-        if recorder is not None and writer is not None:
-            recorder.destroy()
-            writer.close()
+        for rig in rigs:
+            if rig.recorder is not None:
+                rig.recorder.destroy()
+                rig.writer.close()
         executor.shutdown()
         context.try_shutdown()
+
+
+def _bag_path(args: argparse.Namespace, rig: Rig, stamp: str) -> Path:
+    return args.bag_dir / (f"demo_{stamp}_{rig.label}" if rig.label else f"demo_{stamp}")
+
+
+def cross_talk(node: Any, rigs: list[Rig]) -> list[str]:
+    """Every topic a set's node uses, or its bag holds, outside the set's namespace."""
+    found = []
+    for rig in rigs:
+        inside = rig.namespace + "/"
+        for p in rig.plan.processes:
+            ns = p.namespace or "/"
+            topics = {t for t, _ in node.get_publisher_names_and_types_by_node(p.name, ns)}
+            topics |= {t for t, _ in node.get_subscriber_names_and_types_by_node(p.name, ns)}
+            stray = sorted(t for t in topics - GLOBAL_TOPICS if not t.startswith(inside))
+            if stray:
+                found.append(f"{p.fqn} uses {', '.join(stray)}")
+        if rig.writer is not None:
+            stray = sorted(
+                t for t in rig.writer.counts if t not in GLOBAL_TOPICS and not t.startswith(inside)
+            )
+            if stray:
+                found.append(f"the bag of {rig.namespace} holds {', '.join(stray)}")
+    return found
 
 
 def _connected(series: Series) -> bool:
@@ -357,7 +523,9 @@ def _abort(stop: _Stop, dead: Child | None, why: str) -> int:
     return 1
 
 
-def _report(series: Series, t0_s: float, png: Path, title: str, bag: Path, writer: Any) -> int:
+def _report(args: argparse.Namespace, rig: Rig, stamp: str) -> int:
+    """Settling time, final angles, the plot and the bag of one rig; 0 if it settled in time."""
+    series, t0_s, p = rig.series, rig.t0_s, rig.prefix()
     true = np.array(series.true, dtype=float).reshape(-1, 3)
     meas = np.array(series.measured, dtype=float).reshape(-1, 3)
     after = true[:, 0] >= t0_s
@@ -366,16 +534,22 @@ def _report(series: Series, t0_s: float, png: Path, title: str, bag: Path, write
     settle_m = settling_time_s(meas[m_after, 0] - t0_s, meas[m_after, 1:], BAND_DEG)
     units = series.units[-1][1:] if series.units else (math.nan, math.nan)
     print(
-        f"settling time (|theta| < {BAND_DEG} deg from then on): true {settle:.2f} s, "
+        f"{p}settling time (|theta| < {BAND_DEG} deg from then on): true {settle:.2f} s, "
         f"measured {settle_m:.2f} s (paper: about 12 s; floor: travel / speed limit)"
     )
     print(
-        f"final angles: true ({true[-1, 1]:+.3f}, {true[-1, 2]:+.3f}) deg, measured "
+        f"{p}final angles: true ({true[-1, 1]:+.3f}, {true[-1, 2]:+.3f}) deg, measured "
         f"({meas[-1, 1]:+.2f}, {meas[-1, 2]:+.2f}) deg; units ({units[0]:+.1f}, "
         f"{units[1]:+.1f}) mm; state {series.state}"
     )
+    name = f"leveling_{stamp}_{rig.label}.png" if rig.label else f"leveling_{stamp}.png"
+    png = args.output_dir / name
+    tx, ty = rig.tilt_deg
+    title = f"{rig.namespace} {args.network} inverse control from ({tx:g}, {ty:g}) deg".strip()
     plot(series, t0_s, settle, png, title)
-    print(f"plot: {png}" + (f"  bag: {bag} ({sum(writer.counts.values())} msgs)" if writer else ""))
+    bag = _bag_path(args, rig, stamp)
+    w = rig.writer
+    print(f"{p}plot: {png}" + (f"  bag: {bag} ({sum(w.counts.values())} msgs)" if w else ""))
     return 0 if settle <= DEADLINE_S else 1
 
 
