@@ -429,7 +429,9 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
         deadline = time.monotonic() + 30.0
         while not all(_connected(rig.series) for rig in rigs):
             if stop.requested or dead() or time.monotonic() > deadline:
-                return _abort(stop, dead(), "the nodes did not connect within 30 s")
+                talk = cross_talk(observers[0], rigs) if len(rigs) > 1 and not dead() else []
+                why = "".join(f"\ncross-talk: {line}" for line in talk)
+                return _abort(stop, dead(), "the nodes did not connect within 30 s" + why)
             spin_for(0.1)
             housekeeping()
         # 2. Enable: t = 0 of each run.
