@@ -33,8 +33,10 @@ def manifest(package: str) -> ET.Element:
 
 
 def test_the_ros_packages_are_the_folders_with_a_package_xml() -> None:
-    assert ament.PACKAGES == ("angle_sensor_sim", "cable_rig_sim", "leveling_controller",
-                              "t2fnn_core")  # fmt: skip
+    found = {xml.parent.name for xml in REPO.glob("*/package.xml")}
+    assert {"t2fnn_core", "cable_rig_sim", "angle_sensor_sim", "leveling_controller"} <= found
+    assert set(ament.PACKAGES) == found
+    # The venv's editable install covers the same packages.
     where = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert sorted(where["packages"]["find"]["where"]) == list(ament.PACKAGES)
 
