@@ -301,10 +301,12 @@ def parser() -> argparse.ArgumentParser:
 def launch_arguments(
     args: argparse.Namespace, namespace: str, tilt: tuple[float, float]
 ) -> dict[str, str]:
-    """The arguments of leveling.launch.xml for one rig of the demo."""
-    extra = dict(a.split(":=", 1) for a in args.launch_arg)
-    return {
-        **extra,
+    """The arguments of leveling.launch.xml for one rig of the demo.
+
+    Raises:
+        ValueError: a ``--launch-arg`` that is not NAME:=VALUE or that the demo sets itself.
+    """
+    own = {
         "namespace": namespace,
         "network": args.network,
         "model_path": args.model_path,
@@ -316,13 +318,22 @@ def launch_arguments(
         "clock": "clock" if namespace else "/clock",  # one simulated clock per rig
         "record": "false",  # the supervisor records in-process (below)
     }
+    extra = {}
+    for item in args.launch_arg:
+        name, sep, value = item.partition(":=")
+        if not sep or name in own:
+            why = "expected NAME:=VALUE" if not sep else "set by the demo (see its options)"
+            raise ValueError(f"--launch-arg {item!r}: {why}")
+        extra[name] = value
+    return {**extra, **own}
 
 
 def make_rigs(args: argparse.Namespace, logs: Path) -> list[Rig]:
     """One node set per rig from the launch file, namespaced when there are several.
 
     Raises:
-        LaunchFileError, LookupError: the launch file or an executable is not found or bad.
+        ValueError: a bad ``--launch-arg`` or launch file (LaunchFileError).
+        LookupError: the launch file or an executable is not installed.
     """
     tilts = [tuple(t) for t in args.tilt or []]
     tilts += [t for t in PAPER_START_ANGLES_DEG if t not in tilts][: max(args.rigs - len(tilts), 0)]
@@ -346,16 +357,12 @@ def make_rigs(args: argparse.Namespace, logs: Path) -> list[Rig]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    bad_args = [a for a in args.launch_arg if ":=" not in a]
-    if bad_args:
-        print(f"demo: --launch-arg {bad_args[0]!r}: expected NAME:=VALUE", file=sys.stderr)
-        return 2
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     logs = args.output_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     try:
         rigs = make_rigs(args, logs)
-    except (launch_file.LaunchFileError, LookupError) as error:
+    except (ValueError, LookupError) as error:  # LaunchFileError is a ValueError
         print(f"demo: {error}", file=sys.stderr)
         return 2
     domain = random.randint(120, 220)  # unique enough; discovery stays on this host anyway
