@@ -18,7 +18,8 @@ $(STAMP): requirements.txt pyproject.toml leveling_controller/leveling_controlle
 	@# import as an empty namespace package before the editable finder is asked.
 	printf '%s\n' $(addprefix $(CURDIR)/,$(ROS_PACKAGES)) > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/t2fnn_leveling_src.pth"
 	$(PY) -m leveling_controller.operations.ament
-	touch $(STAMP)
+	@# colcon must not take the wheels' share/<pkg>/package.xml for packages to build.
+	touch $(VENV)/COLCON_IGNORE $(STAMP)
 
 lint: venv
 	$(VENV)/bin/ruff check .
