@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-ROS_PACKAGES := t2fnn_core cable_rig_sim angle_sensor_sim leveling_controller
+ROS_PACKAGES := t2fnn_core leveling_common cable_rig_sim angle_sensor_sim leveling_controller
 
 .PHONY: venv test test-fast lint demo bench results clean
 

@@ -1,32 +1,39 @@
 """ROS 2 adapter of the rig physics: node ``cable_rig_sim`` (entry script ``cable-rig-sim``).
 
-Publishes /rig/imu, /rig/true_inclination, /rig/joint_states, /diagnostics and optionally
-/clock; subscribes /rig/position_commands; offers /rig/reset. All behaviour is in
+Publishes rig/imu, rig/true_inclination, rig/joint_states, /diagnostics and, with
+``publish_clock``, /clock; subscribes rig/position_commands; offers rig/reset (names
+relative to the node's namespace, see ``leveling_common.interface``). All behaviour is in
 ``cable_rig_sim.physics``; this module only converts messages and parameters.
 
 ``advance(dt_s)`` is the one stepping method: the wall timer calls it at ``imu_rate_hz``
 times ``real_time_factor``; with ``wall_timer:=false`` a test or runner calls it itself.
+
+Commands are obeyed from one publisher at a time (``leveling_common.ownership``): the first
+one heard, until it is silent for ``command_owner_timeout_s`` or sends an empty command
+(release). Others are refused, counted, logged (throttled) and reported in /diagnostics.
+
+Nothing slow runs on the stepping path: the wall timer has its own callback group, so with
+the multi-threaded executor of ``main`` it keeps stepping while a parameter change is
+validated or a reset rig is built. A payload change is built on a copy of the rig, which
+then catches up with the steps taken meanwhile (same commands) and replaces the running
+rig between two steps: the change takes effect at the time it was set.
 """
 
 from __future__ import annotations
 
-import sys
+import copy
+import threading
 from collections.abc import Collection
 from typing import Any
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -37,11 +44,17 @@ from std_srvs.srv import Trigger
 from cable_rig_sim import ros_params
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.physics import CableRig
+from cable_rig_sim.ros_params import PAYLOAD_FIELDS, RIG_NAMES, RIG_SPECS, RigNodeConfig
 from cable_rig_sim.statics import StaticsError
+from leveling_common import interface as wire
+from leveling_common import params as ros
+from leveling_common.node_main import run_node
+from leveling_common.ownership import CommandOwnership
+from leveling_common.sender import create_sender_subscription
 
-STATUS_NAME = "cable_rig_sim: rig"
-_OK, _WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
-_RIG_NAMES = frozenset(name for name, _, _ in ros_params.declarations())
+# The status name of a rig started without a namespace.
+STATUS_NAME = wire.status_name(f"/{wire.RIG_NODE}", wire.RIG_STATUS)
+_OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 # What building a rig can raise for parameters that pass RigParams: no CoG gives the
 # initial tilt, the statics do not converge, or the statics table does not fit in memory.
 _BUILD_ERRORS = (ValueError, StaticsError, MemoryError)
@@ -57,82 +70,39 @@ class CableRigSimNode(Node):
     """Simulated cable-driven rig; ``advance`` steps it and publishes every output."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("cable_rig_sim", **kwargs)
-        for name, default, desc in ros_params.declarations():
-            self.declare_parameter(name, default, desc)
-        self.declare_parameter(
-            "imu_rate_hz",
-            100.0,
-            ParameterDescriptor(
-                description="rate of /rig/imu and of the physics steps, Hz (simulated time)",
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=2000.0)],
-            ),
-        )
-        self.declare_parameter(
-            "real_time_factor",
-            1.0,
-            ParameterDescriptor(
-                description="simulated seconds per wall second of the wall timer",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=100.0)],
-            ),
-        )
-        self.declare_parameter(
-            "publish_clock",
-            False,
-            ParameterDescriptor(
-                description="publish simulated time on /clock and stamp messages with it",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "wall_timer",
-            True,
-            ParameterDescriptor(
-                description="step on a wall timer; false: the owner calls advance(dt_s)",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "seed",
-            0,
-            ParameterDescriptor(
-                description="random seed of the rig (gusts); applied at /rig/reset",
-                integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)],
-            ),
-        )
-        self.declare_parameter(
-            "frame_id", "payload", ParameterDescriptor(description="frame of /rig/imu")
-        )
-        self.declare_parameter(
-            "diagnostics_period_s",
-            1.0,
-            ParameterDescriptor(
-                description="period of /diagnostics reports, simulated s",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)],
-            ),
-        )
-        self._dt_s = 1.0 / float(self.get_parameter("imu_rate_hz").value)
-        self._publish_clock = bool(self.get_parameter("publish_clock").value)
-        self._frame_id = str(self.get_parameter("frame_id").value)
-        self._rig = CableRig(ros_params.to_rig_params(self._values()), self._seed())
-        self._clock_offset_s = 0.0  # keeps /clock monotonic across /rig/reset
+        super().__init__(wire.RIG_NODE, **kwargs)
+        ros.declare(self, RigNodeConfig)
+        ros.declare(self, RigParams, RIG_SPECS)
+        self.config: RigNodeConfig = ros.read(self, RigNodeConfig)
+        self._dt_s = 1.0 / self.config.imu_rate_hz
+        self._lock = threading.RLock()  # the rig: stepped, commanded and replaced under it
+        self._rig = CableRig(ros_params.to_rig_params(self._values()), self.config.seed)
+        self._catch_up: list[tuple[float, np.ndarray]] | None = None  # steps during a rebuild
+        self._clock_offset_s = 0.0  # keeps /clock monotonic across rig/reset
         self._pending_reset: set[str] = set()
-        self._counts = {"accepted": 0, "clamped": 0, "rejected": 0}
+        self._counts = {"accepted": 0, "clamped": 0, "rejected": 0, "foreign": 0}
+        self._owner = CommandOwnership(self.config.command_owner_timeout_s)
         self._last_event = (_OK, "running")
         self._next_diag_s = 0.0
+        self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.RIG_STATUS)
 
-        self._imu_pub = self.create_publisher(Imu, "/rig/imu", 10)
-        self._tilt_pub = self.create_publisher(Vector3Stamped, "/rig/true_inclination", 10)
-        self._joint_pub = self.create_publisher(JointState, "/rig/joint_states", 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.create_subscription(Float64MultiArray, "/rig/position_commands", self._on_command, 10)
-        self.create_service(Trigger, "/rig/reset", self._on_reset)
+        self._imu_pub = self.create_publisher(Imu, wire.IMU, 10)
+        self._tilt_pub = self.create_publisher(Vector3Stamped, wire.TRUE_INCLINATION, 10)
+        self._joint_pub = self.create_publisher(JointState, wire.JOINT_STATES, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self._clock_pub = (
+            self.create_publisher(Clock, wire.CLOCK, 10) if self.config.publish_clock else None
+        )
+        self._commands = create_sender_subscription(
+            self, Float64MultiArray, wire.POSITION_COMMANDS, 10, self._on_command
+        )
+        self.create_service(Trigger, wire.RESET, self._on_reset)
+        self._reset_name = wire.resolve(wire.RESET, self.get_namespace())
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        self._stepping = MutuallyExclusiveCallbackGroup()
         self._timer = None
-        if bool(self.get_parameter("wall_timer").value):
+        if self.config.wall_timer:
             self._start_timer()
         self.get_logger().info(
             f"rig ready: modes {np.round(self._rig.mode_frequencies_hz, 3).tolist()} Hz, "
@@ -150,23 +120,42 @@ class CableRigSimNode(Node):
         """Simulated time since start, monotonic across resets."""
         return self._clock_offset_s + self._rig.time_s
 
+    @property
+    def command_owner(self) -> bytes | None:
+        """GID of the publisher whose commands are obeyed now (None: the next one heard)."""
+        return self._owner.owner
+
     def advance(self, dt_s: float | None = None) -> None:
         """Step the physics by dt_s (default 1/imu_rate_hz) and publish every output."""
-        self._rig.step(self._dt_s if dt_s is None else dt_s)
-        t_s = self.sim_time_s
-        stamp = stamp_from_seconds(t_s) if self._publish_clock else self.get_clock().now().to_msg()
-        if self._publish_clock:
-            self._clock_pub.publish(Clock(clock=stamp))
-        self._publish_state(stamp)
-        if t_s >= self._next_diag_s - 1e-9:
-            self._next_diag_s = t_s + float(self.get_parameter("diagnostics_period_s").value)
-            self._publish_diagnostics()
+        dt_s = self._dt_s if dt_s is None else dt_s
+        with self._lock:
+            if self._catch_up is not None:
+                self._catch_up.append((dt_s, self._rig.target_pos_m))
+            self._rig.step(dt_s)
+            t_s = self.sim_time_s
+            now = stamp_from_seconds(t_s) if self._clock_pub else self.get_clock().now().to_msg()
+            if self._clock_pub is not None:
+                self._clock_pub.publish(Clock(clock=now))
+            self._publish_state(now)
+            if t_s >= self._next_diag_s - 1e-9:
+                self._next_diag_s = t_s + float(self.get_parameter("diagnostics_period_s").value)
+                self._publish_diagnostics()
+
+    def destroy_node(self) -> None:
+        self.remove_waitable(self._commands)
+        self._commands.destroy()
+        super().destroy_node()
 
     # ------------------------------------------------------------------ outputs
+    def _stamp(self) -> Time:
+        if self._clock_pub is not None:
+            return stamp_from_seconds(self.sim_time_s)
+        return self.get_clock().now().to_msg()
+
     def _publish_state(self, stamp: Time) -> None:
-        rig = self._rig
+        rig, frame = self._rig, self.config.frame_id
         imu = Imu()
-        imu.header.stamp, imu.header.frame_id = stamp, self._frame_id
+        imu.header.stamp, imu.header.frame_id = stamp, frame
         q = rig.orientation_xyzw
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q.tolist()
         w = rig.angular_velocity_rad_s
@@ -176,72 +165,102 @@ class CableRigSimNode(Node):
         acc.x, acc.y, acc.z = f.tolist()
         self._imu_pub.publish(imu)
         tilt = Vector3Stamped()
-        tilt.header.stamp, tilt.header.frame_id = stamp, self._frame_id
+        tilt.header.stamp, tilt.header.frame_id = stamp, frame
         tilt.vector.x, tilt.vector.y = rig.true_tilt_rad.tolist()
         self._tilt_pub.publish(tilt)
         joints = JointState()
         joints.header.stamp = stamp
-        joints.name = ["unit_x", "unit_y"]
+        joints.name = list(self.config.joint_names)
         joints.position = rig.unit_pos_m.tolist()
         joints.velocity = rig.unit_vel_m_s.tolist()
         self._joint_pub.publish(joints)
 
     def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
-        rig = self._rig
-        if level is None:
-            level, message = self._last_event
-            self._last_event = (_OK, "running")  # an event is reported once, then cleared
-        if self._pending_reset and level == _OK:
-            level = _WARN
-            message = f"changed {sorted(self._pending_reset)}: call /rig/reset to apply"
-        tilt_deg = np.degrees(rig.true_tilt_rad)
-        values = {
-            "sim_time_s": f"{self.sim_time_s:.3f}",
-            "unit_pos_m": _fmt(rig.unit_pos_m),
-            "target_pos_m": _fmt(rig.target_pos_m),
-            "true_tilt_deg": _fmt(tilt_deg),
-            "payload_mass_kg": f"{rig.params.payload_mass_kg:g}",
-            "cog_offset_m": _fmt(rig.cog_offset_m),
-            "added_weights": str(len(rig.params.added_weights)),
-            "mode_frequencies_hz": _fmt(rig.mode_frequencies_hz),
-            **{f"commands_{k}": str(v) for k, v in self._counts.items()},
-        }
+        with self._lock:
+            rig, t_s = self._rig, self.sim_time_s
+            if level is None:
+                level, message = self._last_event
+                self._last_event = (_OK, "running")  # an event is reported once, then cleared
+            others = self._owner.competitors(t_s)
+            if others and level == _OK:
+                level = _WARN
+                message = (
+                    f"{others} other publisher(s) on {self._commands.topic_name}: "
+                    f"{self._counts['foreign']} commands refused"
+                )
+            if self._pending_reset and level == _OK:
+                level = _WARN
+                message = f"changed {sorted(self._pending_reset)}: call {self._reset_name} to apply"
+            values = {
+                "sim_time_s": f"{t_s:.3f}",
+                "unit_pos_m": _fmt(rig.unit_pos_m),
+                "target_pos_m": _fmt(rig.target_pos_m),
+                "true_tilt_deg": _fmt(np.degrees(rig.true_tilt_rad)),
+                "payload_mass_kg": f"{rig.params.payload_mass_kg:g}",
+                "cog_offset_m": _fmt(rig.cog_offset_m),
+                "added_weights": str(len(rig.params.added_weights)),
+                "mode_frequencies_hz": _fmt(rig.mode_frequencies_hz),
+                **{f"commands_{k}": str(v) for k, v in self._counts.items()},
+                "command_publishers": str(self._commands.get_publisher_count()),
+                "competing_publishers": str(others),
+                "command_owner": self._owner.owner.hex() if self._owner.owner else "-",
+            }
+            stamp = self._stamp()
         status = DiagnosticStatus(
             level=level,
-            name=STATUS_NAME,
+            name=self.status_name,
             message=message,
-            hardware_id="cable_rig_sim",
+            hardware_id=wire.RIG_NODE,
             values=[KeyValue(key=k, value=v) for k, v in values.items()],
         )
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = (
-            stamp_from_seconds(self.sim_time_s)
-            if self._publish_clock
-            else self.get_clock().now().to_msg()
-        )
+        msg.header.stamp = stamp
         self._diag_pub.publish(msg)
 
     def _report(self, level: int, message: str) -> None:
         """Log an event and report it in /diagnostics right away."""
-        log = self.get_logger()
-        (log.warning if level != _OK else log.info)(message)
+        # One call site per severity: rclpy refuses a severity change at one call site.
+        if level == _OK:
+            self.get_logger().info(message)
+        elif level == _WARN:
+            self.get_logger().warning(message)
+        else:
+            self.get_logger().error(message)
         self._last_event = (level, message)
         self._publish_diagnostics()
 
     # ------------------------------------------------------------------ inputs
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, msg: Float64MultiArray, sender: bytes) -> None:
         requested = list(msg.data)
-        try:
-            accepted = self._rig.command(requested)
-        except ValueError as e:
-            self._counts["rejected"] += 1
-            self._report(_WARN, f"command rejected: {e}")
-            return
-        if np.array_equal(accepted, requested):
-            self._counts["accepted"] += 1
-            return
-        self._counts["clamped"] += 1
-        stroke = self._rig.params.unit_stroke_m
+        with self._lock:
+            t_s = self.sim_time_s
+            if not requested:  # an empty command: its owner releases the topic
+                if self._owner.release(sender):
+                    self.get_logger().info("rig/position_commands released by their owner")
+                return
+            conflict_before = self._owner.competitors(t_s)
+            if not self._owner.offer(sender, t_s):
+                self._counts["foreign"] += 1
+                self.get_logger().warning(
+                    f"refusing rig/position_commands from {sender.hex()}: they belong to "
+                    f"{self._owner.owner.hex() if self._owner.owner else '-'} "
+                    f"({self._counts['foreign']} refused so far)",
+                    throttle_duration_sec=1.0,
+                )
+                if not conflict_before:
+                    self._publish_diagnostics()  # a new conflict is reported at once
+                return
+            try:
+                accepted = self._rig.command(requested)
+            except ValueError as e:
+                self._counts["rejected"] += 1
+                self._report(_WARN, f"command rejected: {e}")
+                return
+            if np.array_equal(accepted, requested):
+                self._counts["accepted"] += 1
+                return
+            self._counts["clamped"] += 1
+            stroke = self._rig.params.unit_stroke_m
         self._report(
             _WARN,
             f"command clamped to the stroke +-{stroke} m: requested {_fmt(requested)}, "
@@ -250,14 +269,19 @@ class CableRigSimNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         del request
-        self._clock_offset_s += self._rig.time_s
         try:
-            self._rig = CableRig(ros_params.to_rig_params(self._values()), self._seed())
+            new = CableRig(ros_params.to_rig_params(self._values()), self._seed())
         except _BUILD_ERRORS as e:  # validated on set by the same build, so hardly ever
-            self._rig.reset()
+            with self._lock:
+                self._clock_offset_s += self._rig.time_s
+                self._rig.reset()
             response.success, response.message = False, f"kept the old rig: {_why(e)}"
-            self._report(_WARN, f"/rig/reset failed, {response.message}")
+            self._report(_WARN, f"{self._reset_name} failed, {response.message}")
             return response
+        with self._lock:
+            self._clock_offset_s += self._rig.time_s
+            self._rig = new
+            self._catch_up = None  # a payload rebuild in flight is for the old rig
         applied = sorted(self._pending_reset)
         self._pending_reset.clear()
         response.success = True
@@ -269,9 +293,7 @@ class CableRigSimNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _values(self, changes: dict[str, Any] | None = None) -> dict[str, Any]:
-        values = {n: self.get_parameter(n).value for n in _RIG_NAMES}
-        values.update(changes or {})
-        return values
+        return ros.values(self, RIG_NAMES, changes)
 
     def _seed(self) -> int:
         return int(self.get_parameter("seed").value)
@@ -279,14 +301,18 @@ class CableRigSimNode(Node):
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Accept rig values only if the rig a reset builds, and a payload change, build."""
         changes = {p.name: p.value for p in params}
-        names = _RIG_NAMES & changes.keys()
+        try:
+            ros.read(self, RigNodeConfig, changes)
+        except (TypeError, ValueError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        names = RIG_NAMES & changes.keys()
         if not names:
             return SetParametersResult(successful=True)
         try:
             new = ros_params.to_rig_params(self._values(changes))
         except ValueError as e:
             return SetParametersResult(successful=False, reason=str(e))
-        candidates = [new]  # what /rig/reset will build
+        candidates = [new]  # what rig/reset will build
         payload = _payload_changes(names, new)
         if payload:
             running = self._rig.payload_params(**payload)  # what set_payload builds now
@@ -303,30 +329,50 @@ class CableRigSimNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         names = {p.name for p in params}
-        if names & set(ros_params.PAYLOAD_FIELDS):
-            new = ros_params.to_rig_params(self._values())
-            try:
-                self._rig.set_payload(**_payload_changes(names, new))
-            except _BUILD_ERRORS as e:  # the same build passed validation, so hardly ever
-                self._report(
-                    DiagnosticStatus.ERROR, f"payload change failed, kept the old: {_why(e)}"
-                )
-                return
-            self._report(
-                _OK,
-                f"payload changed: {new.payload_mass_kg:g} kg, CoG {_fmt(self._rig.cog_offset_m)}"
-                f" m, {len(new.added_weights)} added weights; new rest tilt "
-                f"{_fmt(np.degrees(self._rig.rest_tilt_rad))} deg",
-            )
-        self._pending_reset |= (names & _RIG_NAMES) - set(ros_params.PAYLOAD_FIELDS)
+        self.config = ros.read(self, RigNodeConfig)
+        self._owner.timeout_s = self.config.command_owner_timeout_s
+        if names & set(PAYLOAD_FIELDS):
+            self._change_payload(names)
+        self._pending_reset |= (names & RIG_NAMES) - set(PAYLOAD_FIELDS)
         self._pending_reset |= names & {"seed"}
         if "real_time_factor" in names and self._timer is not None:
             self.destroy_timer(self._timer)
             self._start_timer()
 
+    def _change_payload(self, names: Collection[str]) -> None:
+        """Build the new payload on a copy, off the stepping path, then swap it in."""
+        new = ros_params.to_rig_params(self._values())
+        changes = _payload_changes(names, new)
+        with self._lock:
+            candidate = copy.deepcopy(self._rig)
+            self._catch_up = []
+        try:
+            candidate.set_payload(**changes)
+        except _BUILD_ERRORS as e:  # the same build passed validation, so hardly ever
+            with self._lock:
+                self._catch_up = None
+            self._report(_ERROR, f"payload change failed, kept the old: {_why(e)}")
+            return
+        with self._lock:
+            if self._catch_up is None:  # a reset replaced the rig meanwhile
+                return
+            for dt_s, target_m in self._catch_up:
+                candidate.command(target_m)
+                candidate.step(dt_s)
+            caught_up = len(self._catch_up)
+            self._catch_up = None
+            self._rig = candidate
+        self._report(
+            _OK,
+            f"payload changed: {new.payload_mass_kg:g} kg, CoG {_fmt(candidate.cog_offset_m)}"
+            f" m, {len(new.added_weights)} added weights; new rest tilt "
+            f"{_fmt(np.degrees(candidate.rest_tilt_rad))} deg (built beside "
+            f"{caught_up} steps)",
+        )
+
     def _start_timer(self) -> None:
-        rtf = float(self.get_parameter("real_time_factor").value)
-        self._timer = self.create_timer(self._dt_s / rtf, self.advance)
+        period_s = self._dt_s / float(self.get_parameter("real_time_factor").value)
+        self._timer = self.create_timer(period_s, self.advance, callback_group=self._stepping)
 
 
 def _payload_changes(names: Collection[str], new: RigParams) -> dict[str, Any]:
@@ -336,7 +382,7 @@ def _payload_changes(names: Collection[str], new: RigParams) -> dict[str, Any]:
     of ``cog_offset_m`` or ``initial_tilt_deg`` passes both, so the CoG becomes what a reset
     builds: ``initial_tilt_deg``, when set, overrides the x, y of ``cog_offset_m``.
     """
-    changed = {n: getattr(new, n) for n in ros_params.PAYLOAD_FIELDS if n in names}
+    changed = {n: getattr(new, n) for n in PAYLOAD_FIELDS if n in names}
     if changed.keys() & {"cog_offset_m", "initial_tilt_deg"}:
         changed["cog_offset_m"] = new.cog_offset_m
         changed["initial_tilt_deg"] = new.initial_tilt_deg
@@ -355,27 +401,16 @@ def _fmt(values: Any) -> str:
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``cable-rig-sim``; standard ``--ros-args`` are honoured.
 
-    Exits with code 2 and a one-line reason on stderr when a parameter is bad.
+    Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when a parameter is bad.
+    Two threads: the wall timer steps while parameter changes and resets are worked out.
     """
-    try:
-        rclpy.init(args=args)
-    except Exception as error:  # rcl's own error type is private: bad --ros-args
-        print(f"cable_rig_sim: cannot start: {error}".splitlines()[0], file=sys.stderr)
-        sys.exit(2)
-    node = None
-    try:
-        try:
-            node = CableRigSimNode()
-        except (*_BUILD_ERRORS, ParameterException) as error:
-            print(f"cable_rig_sim: {_why(error)}".splitlines()[0], file=sys.stderr)
-            sys.exit(2)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(
+        "cable_rig_sim",
+        CableRigSimNode,
+        (*_BUILD_ERRORS, TypeError, ParameterException),
+        args,
+        executor=lambda: MultiThreadedExecutor(num_threads=2),
+    )
 
 
 if __name__ == "__main__":

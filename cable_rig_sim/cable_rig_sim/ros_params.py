@@ -1,4 +1,8 @@
-"""ROS parameters of the rig node: one per RigParams field, with descriptors and conversion.
+"""ROS parameters of the rig node: the node's own settings and one per RigParams field.
+
+``RigNodeConfig`` carries the node's settings with their specs in the field metadata;
+RigParams belongs to the pure physics, so its specs are the table ``RIG_SPECS`` here. Both
+are declared by ``leveling_common.params.declare``.
 
 Representations that ROS parameters cannot hold directly:
 
@@ -10,76 +14,112 @@ Representations that ROS parameters cannot hold directly:
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-
 from cable_rig_sim.params import RigParams
+from leveling_common.interface import JOINT_NAMES
+from leveling_common.params import Param, Type, param
+from leveling_common.validation import positive_finite
 
-# Fields that change the payload: applied at once through CableRig.set_payload.
+# Fields that change the payload: applied while running (CableRig.set_payload).
 PAYLOAD_FIELDS = ("payload_mass_kg", "cog_offset_m", "added_weights", "initial_tilt_deg")
+_AT_RESET = " (takes effect at rig/reset)"
 
-_DESCRIPTIONS = {
-    "half_length_m": "half of the worktable's long side (body x), m",
-    "half_width_m": "half of the worktable's short side (body y), m",
-    "leg_rest_length_m": "unstretched length L0 of each bridle leg with the units at 0, m",
-    "leg_stiffness_n_per_m": "axial stiffness of one leg (tension only), N/m",
-    "payload_mass_kg": "payload mass, kg (unknown to the controller)",
-    "cog_offset_m": "[x, y, z] payload centre of gravity in the body frame, m",
-    "added_weights": "flat [m, x, y, z, ...] point weights, kg and m in the body frame",
-    "initial_tilt_deg": "[theta_x, theta_y] rest tilt with units at 0 (sets CoG x, y); [] = off",
-    "payload_gyration_radius_m": "[r_x, r_y] payload radii of gyration about its CoG, m",
-    "slider_mass_kg": "mass of each slider (moves with its unit), kg",
-    "rope_length_m": "hoist rope length from the trolley to the hook, m",
-    "gravity_m_s2": "gravitational acceleration, m/s^2",
-    "sway_damping_ratio": "damping ratio of the two sway modes",
-    "rocking_damping_ratio": "damping ratio of the two rocking modes",
-    "unit_stroke_m": "stroke of each linear unit, +- m",
-    "unit_speed_limit_mps": "speed limit of each linear unit, m/s",
-    "unit_accel_limit_mps2": "acceleration limit of each linear unit, m/s^2",
-    "physics_dt_s": "longest physics substep, s",
-    "statics_grid_step_m": "grid step of the statics table, m",
-    "wind_force_std_n": "std of a random horizontal force on the payload per physics step, N",
+
+@dataclass(frozen=True)
+class RigNodeConfig:
+    """The node's own settings (the physics is RigParams)."""
+
+    imu_rate_hz: float = field(
+        default=100.0,
+        metadata=param(
+            "rate of rig/imu and of the physics steps, Hz (simulated time)",
+            (1.0, 2000.0),
+            read_only=True,
+        ),
+    )
+    real_time_factor: float = field(
+        default=1.0,
+        metadata=param("simulated seconds per wall second of the wall timer", (0.01, 100.0)),
+    )
+    publish_clock: bool = field(
+        default=False,
+        metadata=param("publish simulated time on /clock and stamp messages with it", None, True),
+    )
+    wall_timer: bool = field(
+        default=True,
+        metadata=param("step on a wall timer; false: the owner calls advance(dt_s)", None, True),
+    )
+    seed: int = field(
+        default=0,
+        metadata=param("random seed of the rig (gusts)" + _AT_RESET, (0, 2**31 - 1)),
+    )
+    frame_id: str = field(default="payload", metadata=param("frame of rig/imu"))
+    diagnostics_period_s: float = field(
+        default=1.0,
+        metadata=param("period of /diagnostics reports, simulated s", (0.01, 60.0)),
+    )
+    joint_names: tuple[str, ...] = field(
+        default=JOINT_NAMES,
+        metadata=param("names of the two units in rig/joint_states: [x, y]", None, True),
+    )
+    command_owner_timeout_s: float = field(
+        default=1.0,
+        metadata=param(
+            "rig/position_commands belong to one publisher until it is silent this long, "
+            "simulated s (an empty command releases them at once)",
+            (0.01, 60.0),
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        positive_finite(self, "imu_rate_hz", "real_time_factor", "diagnostics_period_s")
+        positive_finite(self, "command_owner_timeout_s")
+        if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2 or "" in self.joint_names:
+            raise ValueError(f"joint_names must be two different names, got {self.joint_names}")
+
+
+def _spec(description: str, bounds: tuple[float, float] | None = None, **kw: Any) -> Param:
+    return Param(description, bounds, **kw)
+
+
+RIG_SPECS = {
+    "half_length_m": _spec("half of the worktable's long side (body x), m", (0.01, 5.0)),
+    "half_width_m": _spec("half of the worktable's short side (body y), m", (0.01, 5.0)),
+    "leg_rest_length_m": _spec(
+        "unstretched length L0 of each bridle leg with the units at 0, m", (0.1, 10.0)
+    ),
+    "leg_stiffness_n_per_m": _spec("axial stiffness of one leg (tension only), N/m", (1e3, 1e9)),
+    "payload_mass_kg": _spec("payload mass, kg (unknown to the controller)", (0.1, 10000.0)),
+    "cog_offset_m": _spec("[x, y, z] payload centre of gravity in the body frame, m"),
+    "added_weights": _spec(
+        "flat [m, x, y, z, ...] point weights, kg and m in the body frame",
+        type=Type.DOUBLE_ARRAY,
+    ),
+    "initial_tilt_deg": _spec(
+        "[theta_x, theta_y] rest tilt with units at 0 (sets CoG x, y); [] = off",
+        type=Type.DOUBLE_ARRAY,
+    ),
+    "payload_gyration_radius_m": _spec("[r_x, r_y] payload radii of gyration about its CoG, m"),
+    "slider_mass_kg": _spec("mass of each slider (moves with its unit), kg"),
+    "rope_length_m": _spec("hoist rope length from the trolley to the hook, m"),
+    "gravity_m_s2": _spec("gravitational acceleration, m/s^2"),
+    "sway_damping_ratio": _spec("damping ratio of the two sway modes", (0.0, 0.99)),
+    "rocking_damping_ratio": _spec("damping ratio of the two rocking modes", (0.0, 0.99)),
+    "unit_stroke_m": _spec("stroke of each linear unit, +- m", (0.001, 0.49)),
+    "unit_speed_limit_mps": _spec("speed limit of each linear unit, m/s", (1e-5, 1.0)),
+    "unit_accel_limit_mps2": _spec("acceleration limit of each linear unit, m/s^2", (1e-4, 100.0)),
+    "physics_dt_s": _spec("longest physics substep, s", (1e-5, 0.05)),
+    "statics_grid_step_m": _spec("grid step of the statics table, m", (1e-4, 0.05)),
+    "wind_force_std_n": _spec(
+        "std of a random horizontal force on the payload per physics step, N"
+    ),
 }
-
-_RANGES = {
-    "half_length_m": (0.01, 5.0),
-    "half_width_m": (0.01, 5.0),
-    "leg_rest_length_m": (0.1, 10.0),
-    "leg_stiffness_n_per_m": (1e3, 1e9),
-    "payload_mass_kg": (0.1, 10000.0),
-    "sway_damping_ratio": (0.0, 0.99),
-    "rocking_damping_ratio": (0.0, 0.99),
-    "unit_stroke_m": (0.001, 0.49),
-    "unit_speed_limit_mps": (1e-5, 1.0),
-    "unit_accel_limit_mps2": (1e-4, 100.0),
-    "physics_dt_s": (1e-5, 0.05),
-    "statics_grid_step_m": (1e-4, 0.05),
-}
-
-
-def declarations() -> list[tuple[str, Any, ParameterDescriptor]]:
-    """(name, default, descriptor) for every RigParams field."""
-    defaults = RigParams()
-    out = []
-    for f in dataclasses.fields(RigParams):
-        value = getattr(defaults, f.name)
-        note = "" if f.name in PAYLOAD_FIELDS else " (takes effect at /rig/reset)"
-        desc = ParameterDescriptor(description=_DESCRIPTIONS[f.name] + note)
-        if f.name in ("added_weights", "initial_tilt_deg"):
-            default: Any = []
-            desc.dynamic_typing = True  # an empty array has no element type in ROS
-        elif isinstance(value, tuple):
-            default = [float(v) for v in value]
-            desc.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-        else:
-            default = float(value)
-            desc.type = ParameterType.PARAMETER_DOUBLE
-            if f.name in _RANGES:
-                lo, hi = _RANGES[f.name]
-                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-        out.append((f.name, default, desc))
-    return out
+for _name, _s in RIG_SPECS.items():
+    if _name not in PAYLOAD_FIELDS:
+        RIG_SPECS[_name] = dataclasses.replace(_s, description=_s.description + _AT_RESET)
+RIG_NAMES = frozenset(RIG_SPECS)
 
 
 def to_rig_params(values: dict[str, Any]) -> RigParams:
