@@ -12,8 +12,15 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PROJECT = ("t2fnn_core", "cable_rig_sim", "angle_sensor_sim", "leveling_controller")
+PROJECT = (
+    "t2fnn_core",
+    "leveling_common",
+    "cable_rig_sim",
+    "angle_sensor_sim",
+    "leveling_controller",
+)
 CONTROLLER = REPO / "leveling_controller" / "leveling_controller"
+COMMON = REPO / "leveling_common" / "leveling_common"
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -75,6 +82,9 @@ def test_the_bag_library_imports_nothing_of_the_project() -> None:
         REPO / "cable_rig_sim" / "cable_rig_sim" / "physics.py",
         REPO / "angle_sensor_sim" / "angle_sensor_sim" / "model.py",
         CONTROLLER / "policy.py",
+        COMMON / "interface.py",
+        COMMON / "validation.py",
+        COMMON / "ownership.py",
     ],
     ids=lambda p: str(p.relative_to(REPO)),
 )
@@ -89,3 +99,26 @@ def test_the_core_imports_no_other_package_of_the_project() -> None:
     for path in sources(REPO / "t2fnn_core" / "t2fnn_core"):
         bad = {n for n in imported_modules(path) if n.split(".")[0] in PROJECT[1:]}
         assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
+
+
+def test_the_shared_package_imports_nothing_else_of_the_project() -> None:
+    # Below all three nodes: none of them may depend on another through it.
+    for path in sources(COMMON):
+        bad = {n for n in imported_modules(path) if n.split(".")[0] in PROJECT}
+        bad = {n for n in bad if not n.startswith("leveling_common")}
+        assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize(
+    ("node", "others"),
+    [
+        ("cable_rig_sim", ("angle_sensor_sim", "leveling_controller")),
+        ("angle_sensor_sim", ("cable_rig_sim", "leveling_controller")),
+        ("leveling_controller", ("cable_rig_sim", "angle_sensor_sim")),
+    ],
+)
+def test_no_node_imports_another_node(node: str, others: tuple[str, ...]) -> None:
+    # The controller must run on a real rig without the simulators (and the reverse).
+    path = REPO / node / node / "node.py"
+    bad = {n for n in imported_modules(path) if n.split(".")[0] in others}
+    assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"

@@ -1,34 +1,31 @@
 """ROS 2 adapter of the levelling policy: node ``leveling_controller`` (``leveling-controller``).
 
-Subscribes /rig/inclination (sensor-data QoS, rad) and /rig/joint_states; publishes
-/rig/position_commands (absolute targets, m), /leveling/output (the network's change and
-its interval, m) and /diagnostics; offers /leveling_controller/enable (std_srvs/SetBool).
+Subscribes rig/inclination (sensor-data QoS, rad) and rig/joint_states; publishes
+rig/position_commands (absolute targets, m), leveling/output (the network's change and its
+interval, m, labelled in ``layout.dim``) and /diagnostics; offers ``~/enable``
+(std_srvs/SetBool). Names are relative (``leveling_common.interface``): without a
+namespace they resolve to /rig/..., /leveling/output and /leveling_controller/enable.
 All behaviour is in ``leveling_controller.policy``: this module converts units (rad -> deg
 in, mm -> m out) and messages, once, and runs the policy on a timer at ``rate_hz``.
 
 With ``use_sim_time`` the timer and the sample clock follow /clock. A missing or invalid
-model file ends the process at start-up with a one-line reason and exit code 2.
+model file, or one whose gains are implausible for the rig, ends the process at start-up
+with a one-line reason and exit code 2. More than one publisher on the inclination topic
+is reported (diagnostics WARN, a throttled log line): a second source of angles is either
+a mistake or an attack, and the controller cannot tell which samples are true.
 """
 
 from __future__ import annotations
 
 import math
-import sys
-from dataclasses import asdict, fields
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -36,19 +33,24 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
+from leveling_common import interface as wire
+from leveling_common import params as ros
+from leveling_common.node_main import run_node
+from leveling_common.validation import positive_finite
 from leveling_controller.policy import (
     NETWORKS,
     Decision,
     LevelingPolicy,
     PolicyConfig,
     State,
+    check_model_gains,
     load_inverse_model,
     model_source,
 )
 from t2fnn_core import ModelFileError
 
-STATUS_NAME = "leveling_controller: leveling"
-JOINTS = ("unit_x", "unit_y")
+# The status name of a controller started without a namespace.
+STATUS_NAME = wire.status_name(f"/{wire.CONTROLLER_NODE}", wire.CONTROLLER_STATUS)
 _LEVELS = {
     State.LEVELING: DiagnosticStatus.OK,
     State.LEVEL: DiagnosticStatus.OK,
@@ -57,32 +59,112 @@ _LEVELS = {
     State.FAULT: DiagnosticStatus.ERROR,
 }
 # Tuning parameters: one per PolicyConfig field, settable at run time, validated together.
-_TUNING = {
-    "step_fraction": ("fraction of the network's change commanded ahead of the units", 1e-3, 1.0),
-    "filter_window_s": ("moving-average window over the angle samples, s", 0.01, 10.0),
-    "warmup_s": ("samples needed (s) before the first decision after start or HOLD", 1e-3, 10.0),
-    "level_enter_deg": ("LEVEL when the averaged |theta| is below this on both axes", 1e-3, 6.0),
-    "level_exit_deg": ("back to LEVELING when the averaged |theta| exceeds this", 1e-3, 6.0),
-    "fault_limit_deg": ("FAULT when the averaged |theta| exceeds this (network universe)", 0.1, 30),
-    "spike_limit_deg": ("FAULT at once on a single sample beyond this", 0.1, 90.0),
-    "sample_timeout_s": ("HOLD when no angle sample arrived for this long, s", 0.01, 60.0),
-    "unit_stroke_m": ("targets are clipped to +- this, m", 1e-3, 1.0),
+# PolicyConfig is pure (no ROS), so its specs are this table.
+TUNING = {
+    "step_fraction": ros.Param(
+        "fraction of the network's change commanded ahead of the units", (1e-3, 1.0)
+    ),
+    "filter_window_s": ros.Param("moving-average window over the angle samples, s", (0.01, 10.0)),
+    "warmup_s": ros.Param(
+        "samples needed (s) before the first decision after start or HOLD", (1e-3, 10.0)
+    ),
+    "level_enter_deg": ros.Param(
+        "LEVEL when the averaged |theta| is below this on both axes", (1e-3, 6.0)
+    ),
+    "level_exit_deg": ros.Param(
+        "back to LEVELING when the averaged |theta| exceeds this", (1e-3, 6.0)
+    ),
+    "fault_limit_deg": ros.Param(
+        "FAULT when the averaged |theta| exceeds this (network universe)", (0.1, 30.0)
+    ),
+    "spike_limit_deg": ros.Param("FAULT at once on a single sample beyond this", (0.1, 90.0)),
+    "sample_timeout_s": ros.Param(
+        "HOLD when no angle sample arrived for this long, s", (0.01, 60.0)
+    ),
+    "unit_stroke_m": ros.Param("targets are clipped to +- this, m", (1e-3, 1.0)),
 }
+
+
+@dataclass(frozen=True)
+class ControllerNodeConfig:
+    """The node's own settings (the policy's tuning is PolicyConfig)."""
+
+    model_path: str = field(
+        default="",
+        metadata=ros.param(
+            "model file (JSON); empty: the shipped trained model, else the paper preset",
+            read_only=True,
+        ),
+    )
+    network: str = field(
+        default="t2fnn",
+        metadata=ros.param(f"which network runs: {' or '.join(NETWORKS)}", read_only=True),
+    )
+    rate_hz: float = field(
+        default=50.0,
+        metadata=ros.param(
+            "control rate, Hz (each new angle sample is used at the next tick)",
+            (1.0, 1000.0),
+            read_only=True,
+        ),
+    )
+    enabled: bool = field(
+        default=True, metadata=ros.param("levelling enabled at start-up", read_only=True)
+    )
+    joint_timeout_s: float = field(
+        default=0.5,
+        metadata=ros.param(
+            "unit positions older than this count as missing (HOLD), s", (0.01, 60.0)
+        ),
+    )
+    diagnostics_period_s: float = field(
+        default=1.0,
+        metadata=ros.param(
+            "period of /diagnostics reports (also sent at once on a state change), s",
+            (0.01, 60.0),
+        ),
+    )
+    joint_names: tuple[str, ...] = field(
+        default=wire.JOINT_NAMES,
+        metadata=ros.param("names of the two units in rig/joint_states: [x, y]", read_only=True),
+    )
+    max_model_gain_mm_per_deg: float = field(
+        default=100.0,
+        metadata=ros.param(
+            "a model changing the units by more than this per deg of tilt anywhere in its "
+            "universe is refused at start-up (trained and paper models: 13 to 16), mm/deg",
+            (1.0, 1e4),
+            read_only=True,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        positive_finite(self, "rate_hz", "joint_timeout_s", "diagnostics_period_s")
+        positive_finite(self, "max_model_gain_mm_per_deg")
+        if self.network not in NETWORKS:
+            raise ValueError(
+                f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
+            )
+        if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2 or "" in self.joint_names:
+            raise ValueError(f"joint_names must be two different names, got {self.joint_names}")
 
 
 class LevelingControllerNode(Node):
     """Runs the T2FNN (or T1FNN) inverse controller in closed loop with the rig."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("leveling_controller", **kwargs)
-        self._declare()
-        network = str(self.get_parameter("network").value)
-        model_path = str(self.get_parameter("model_path").value)
-        self.model = load_inverse_model(model_path, network)
-        self.policy = LevelingPolicy(
-            self.model, self._config(), enabled=bool(self.get_parameter("enabled").value)
-        )
-        self._model_name = model_source(model_path)
+        super().__init__(wire.CONTROLLER_NODE, **kwargs)
+        ros.declare(self, ControllerNodeConfig)
+        ros.declare(self, PolicyConfig, TUNING)
+        self.config: ControllerNodeConfig = ros.read(self, ControllerNodeConfig)
+        cfg = self.config
+        self.model = load_inverse_model(cfg.model_path, cfg.network)
+        self._model_name = model_source(cfg.model_path)
+        try:
+            check_model_gains(self.model, cfg.max_model_gain_mm_per_deg)
+        except ValueError as error:
+            raise ModelFileError(f"{self._model_name}: {error}") from error
+        self.policy = LevelingPolicy(self.model, self._config(), enabled=cfg.enabled)
         self._joint_pos_m: np.ndarray | None = None
         self._joint_time_s = -math.inf
         self._bad_joint_states = 0
@@ -90,95 +172,46 @@ class LevelingControllerNode(Node):
         self._last_target_m: np.ndarray | None = None
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
+        self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
 
-        self._cmd_pub = self.create_publisher(Float64MultiArray, "/rig/position_commands", 10)
-        self._out_pub = self.create_publisher(Float64MultiArray, "/leveling/output", 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(
-            Vector3Stamped, "/rig/inclination", self._on_inclination, qos_profile_sensor_data
+        self._cmd_pub = self.create_publisher(Float64MultiArray, wire.POSITION_COMMANDS, 10)
+        self._out_pub = self.create_publisher(Float64MultiArray, wire.OUTPUT, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self._angles = self.create_subscription(
+            Vector3Stamped, wire.INCLINATION, self._on_inclination, qos_profile_sensor_data
         )
-        self.create_subscription(JointState, "/rig/joint_states", self._on_joints, 10)
-        self.create_service(SetBool, "/leveling_controller/enable", self._on_enable)
+        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joints, 10)
+        self.create_service(SetBool, wire.ENABLE, self._on_enable)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_timer(1.0 / float(self.get_parameter("rate_hz").value), self._tick)
+        self.create_timer(1.0 / cfg.rate_hz, self._tick)
         self.get_logger().info(
-            f"{network} from {self._model_name}, {self.get_parameter('rate_hz').value:g} Hz, "
+            f"{cfg.network} from {self._model_name}, {cfg.rate_hz:g} Hz, "
             f"step fraction {self.policy.config.step_fraction:g}"
         )
 
+    def destroy_node(self) -> None:
+        """Release the rig's command topic (an empty command) so a successor may command."""
+        if self.context.ok():  # else the graph is gone and there is nothing to release
+            self._cmd_pub.publish(Float64MultiArray())
+        super().destroy_node()
+
     # ------------------------------------------------------------------ parameters
-    def _declare(self) -> None:
-        def desc(text: str, read_only: bool = False, **extra: Any) -> ParameterDescriptor:
-            return ParameterDescriptor(description=text, read_only=read_only, **extra)
-
-        self.declare_parameter(
-            "model_path",
-            "",
-            desc(
-                "model file (JSON); empty: the shipped trained model, else the paper preset", True
-            ),
-        )
-        self.declare_parameter(
-            "network", "t2fnn", desc(f"which network runs: {' or '.join(NETWORKS)}", True)
-        )
-        self.declare_parameter(
-            "rate_hz",
-            50.0,
-            desc(
-                "control rate, Hz (each new angle sample is used at the next tick)",
-                True,
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1000.0)],
-            ),
-        )
-        self.declare_parameter("enabled", True, desc("levelling enabled at start-up", True))
-        self.declare_parameter(
-            "joint_timeout_s",
-            0.5,
-            desc(
-                "unit positions older than this count as missing (HOLD), s",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)],
-            ),
-        )
-        self.declare_parameter(
-            "diagnostics_period_s",
-            1.0,
-            desc(
-                "period of /diagnostics reports (also sent at once on a state change), s",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)],
-            ),
-        )
-        defaults = PolicyConfig()
-        for name, (text, lo, hi) in _TUNING.items():
-            self.declare_parameter(
-                name,
-                float(getattr(defaults, name)),
-                desc(
-                    text,
-                    type=ParameterType.PARAMETER_DOUBLE,
-                    floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
-                ),
-            )
-        network = self.get_parameter("network").value
-        if network not in NETWORKS:
-            raise ValueError(
-                f"parameter network must be one of {', '.join(NETWORKS)}, got {network!r}"
-            )
-
     def _config(self, changes: dict[str, Any] | None = None) -> PolicyConfig:
-        values = {f.name: float(self.get_parameter(f.name).value) for f in fields(PolicyConfig)}
-        values.update({k: float(v) for k, v in (changes or {}).items() if k in values})
-        return PolicyConfig(**values)
+        return ros.read(self, PolicyConfig, changes)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in params}
         try:
-            self._config({p.name: p.value for p in params})
+            self._config(changes)
+            ros.read(self, ControllerNodeConfig, changes)
         except (TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
-        if any(p.name in _TUNING for p in params):
+        self.config = ros.read(self, ControllerNodeConfig)
+        if any(p.name in TUNING for p in params):
             self.policy.reconfigure(self._config())
             self.get_logger().info(f"policy reconfigured: {asdict(self.policy.config)}")
 
@@ -193,17 +226,14 @@ class LevelingControllerNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         self._received["joint_states"] += 1
-        names = list(msg.name)
-        try:
-            pos = np.array([msg.position[names.index(j)] for j in JOINTS], dtype=float)
-        except (ValueError, IndexError):
-            pos = np.full(2, math.nan)
-        if not np.all(np.isfinite(pos)):
-            self._bad_joint_states += 1
-            if self._bad_joint_states == 1:  # once: a bad stream would flood the log
-                self.get_logger().warning(
-                    f"ignoring joint states without finite {' and '.join(JOINTS)} positions"
-                )
+        pos = wire.joint_positions(msg.name, msg.position, self.config.joint_names)
+        if pos is None:
+            self._bad_joint_states += 1  # logged once: a bad stream would flood the log
+            self.get_logger().warning(
+                f"ignoring joint states without finite {' and '.join(self.config.joint_names)}"
+                " positions",
+                once=True,
+            )
             return
         self._joint_pos_m, self._joint_time_s = pos, self._now_s()
 
@@ -217,23 +247,21 @@ class LevelingControllerNode(Node):
     # ------------------------------------------------------------------ control
     def _tick(self) -> None:
         now = self._now_s()
-        fresh = now - self._joint_time_s <= float(self.get_parameter("joint_timeout_s").value)
+        fresh = now - self._joint_time_s <= self.config.joint_timeout_s
         decision = self.policy.step(now, self._joint_pos_m if fresh else None)
         if decision.target_m is not None:
             self._cmd_pub.publish(Float64MultiArray(data=decision.target_m.tolist()))
             self._last_target_m = decision.target_m
         if decision.u_mm is not None and decision.u_interval_mm is not None:
-            lower, upper = decision.u_interval_mm
-            u_m = np.array([decision.u_mm[0], decision.u_mm[1], lower[0], upper[0]])
-            u_m = np.append(u_m, [lower[1], upper[1]]) * 1e-3
-            self._out_pub.publish(Float64MultiArray(data=u_m.tolist()))
+            values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
+            self._out_pub.publish(wire.output_message(values_m))
         previous = self._last_decision
         self._last_decision = decision
         changed = previous is None or previous.state is not decision.state
         if changed:
             self._log_state(decision)
         if changed or now >= self._next_diag_s:
-            self._next_diag_s = now + float(self.get_parameter("diagnostics_period_s").value)
+            self._next_diag_s = now + self.config.diagnostics_period_s
             self._publish_diagnostics(decision)
 
     def _log_state(self, decision: Decision) -> None:
@@ -247,14 +275,29 @@ class LevelingControllerNode(Node):
         else:
             log.info(text)
 
+    def _angle_sources(self) -> int:
+        """Publishers on the inclination topic; more than one is reported."""
+        sources = self._angles.get_publisher_count()
+        if sources > 1:
+            self.get_logger().warning(
+                f"{sources} publishers on {self._angles.topic_name}: angle samples may not "
+                "come from the inclinometer alone",
+                throttle_duration_sec=5.0,
+            )
+        return sources
+
     def _publish_diagnostics(self, decision: Decision) -> None:
         level = _LEVELS[decision.state]
-        if decision.saturated and level == DiagnosticStatus.OK:
+        message = f"{decision.state}: {decision.reason}"
+        sources = self._angle_sources()
+        if (decision.saturated or sources > 1) and level == DiagnosticStatus.OK:
             level = DiagnosticStatus.WARN
+        if sources > 1:
+            message += f"; {sources} publishers on {self._angles.topic_name}"
         values = {
             "state": str(decision.state),
             "reason": decision.reason,
-            "network": str(self.get_parameter("network").value),
+            "network": self.config.network,
             "model": self._model_name,
             "theta_filtered_deg": _fmt(decision.theta_filtered_deg),
             "u_mm": _fmt(decision.u_mm),
@@ -264,12 +307,13 @@ class LevelingControllerNode(Node):
             "joint_states_received": str(self._received["joint_states"]),
             "rejected_samples": str(self.policy.rejected_samples),
             "bad_joint_states": str(self._bad_joint_states),
+            "inclination_publishers": str(sources),
         }
         status = DiagnosticStatus(
             level=level,
-            name=STATUS_NAME,
-            message=f"{decision.state}: {decision.reason}",
-            hardware_id="leveling_controller",
+            name=self.status_name,
+            message=message,
+            hardware_id=wire.CONTROLLER_NODE,
             values=[KeyValue(key=k, value=v) for k, v in values.items()],
         )
         msg = DiagnosticArray(status=[status])
@@ -286,27 +330,15 @@ def _fmt(values: Any) -> str:
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``leveling-controller``; standard ``--ros-args`` are honoured.
 
-    Exits with code 2 and a one-line reason on stderr when the model or a parameter is bad.
+    Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when the model or a
+    parameter is bad.
     """
-    try:
-        rclpy.init(args=args)
-    except Exception as error:  # rcl's own error type is private: bad --ros-args
-        print(f"leveling_controller: cannot start: {error}".splitlines()[0], file=sys.stderr)
-        sys.exit(2)
-    node = None
-    try:
-        try:
-            node = LevelingControllerNode()
-        except (ModelFileError, ValueError, ParameterException) as error:
-            print(f"leveling_controller: {error}", file=sys.stderr)
-            sys.exit(2)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(
+        "leveling_controller",
+        LevelingControllerNode,
+        (ModelFileError, TypeError, ValueError, ParameterException),
+        args,
+    )
 
 
 if __name__ == "__main__":

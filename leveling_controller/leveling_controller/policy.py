@@ -32,6 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
+from leveling_common.validation import positive_finite
 from t2fnn_core import IT2FNN, T1FNN, ModelFileError, load_model, paper_model
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "MovingAverage",
     "PolicyConfig",
     "State",
+    "check_model_gains",
     "load_inverse_model",
     "model_source",
 ]
@@ -85,12 +87,7 @@ class PolicyConfig:
     unit_stroke_m: float = 0.15
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{f.name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{f.name} must be a positive finite number, got {value}")
+        positive_finite(self, *(f.name for f in fields(self)))
         if self.warmup_s > self.filter_window_s:
             raise ValueError(
                 f"warmup_s ({self.warmup_s}) must not exceed filter_window_s "
@@ -341,6 +338,36 @@ def load_inverse_model(model_path: str | Path | None, network: str) -> InverseMo
             )
         return model
     return model.to_t1() if network == "t1fnn" else model
+
+
+def check_model_gains(
+    model: InverseModel, max_gain_mm_per_deg: float, universe_deg: float = 6.0, points: int = 25
+) -> float:
+    """Refuse a model whose output is implausible for the rig; returns its largest gain.
+
+    The gain is the largest change of the crisp output from its value at zero tilt, per deg
+    of the larger angle, over a ``points`` x ``points`` grid of the +-``universe_deg``
+    universe. A model with weights a million times too large is valid as a file but would
+    swing the units from one end of their stroke to the other; the trained and paper models
+    have gains of 13 to 16 mm/deg.
+
+    Raises:
+        ValueError: an output that is not finite, or a gain above ``max_gain_mm_per_deg``.
+    """
+    axis = np.linspace(-universe_deg, universe_deg, points)
+    grid = np.array([(a, b) for a in axis for b in axis if a or b])
+    lower, upper = (np.asarray(e, dtype=float) for e in model.predict_interval(grid))
+    lower0, upper0 = (np.asarray(e, dtype=float) for e in model.predict_interval(np.zeros(2)))
+    u_mm, u0_mm = 0.5 * (lower + upper), 0.5 * (lower0 + upper0)
+    if not (np.all(np.isfinite(u_mm)) and np.all(np.isfinite(u0_mm))):
+        raise ValueError("the model's output is not finite inside its universe")
+    gain = float(np.max(np.abs(u_mm - u0_mm).max(axis=1) / np.abs(grid).max(axis=1)))
+    if gain > max_gain_mm_per_deg:
+        raise ValueError(
+            f"implausible model: it changes the units by up to {gain:.4g} mm per deg of tilt, "
+            f"more than max_model_gain_mm_per_deg = {max_gain_mm_per_deg:g}"
+        )
+    return gain
 
 
 def model_source(model_path: str | Path | None) -> str:

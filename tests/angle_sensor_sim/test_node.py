@@ -2,55 +2,39 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
 from angle_sensor_sim.node import STATUS_NAME, AngleSensorSimNode
+from tests.ros_harness import Nodes
 
 
-class Sensor:
+class Sensor(Nodes):
     """The sensor node and a probe that publishes /rig/imu and listens to its outputs."""
 
     def __init__(self, context: Any) -> None:
-        self.node = AngleSensorSimNode(context=context)
-        self.probe = Node("probe", context=context)
+        super().__init__(context)
+        self.node = self.add(AngleSensorSimNode(context=context))
         self.imu = self.probe.create_publisher(Imu, "/rig/imu", qos_profile_sensor_data)
         self.got: list[Vector3Stamped] = []
         self.diag: list[DiagnosticArray] = []
         sub = self.probe.create_subscription
         sub(Vector3Stamped, "/rig/inclination", self.got.append, qos_profile_sensor_data)
         sub(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
         self.spin_until(lambda: self.imu.get_subscription_count() > 0)
-
-    def spin_until(self, done: Callable[[], bool], max_spins: int = 500) -> None:
-        for _ in range(max_spins):
-            if done():
-                return
-            self.executor.spin_once(timeout_sec=0.01)
-        raise AssertionError("condition not reached")
 
     def publish(self, sec: int) -> None:
         msg = Imu()
         msg.header.stamp.sec = sec
         msg.linear_acceleration.z = 9.81
         self.imu.publish(msg)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -22,22 +20,19 @@ from std_srvs.srv import Trigger
 from angle_sensor_sim.node import AngleSensorSimNode
 from cable_rig_sim.node import STATUS_NAME, CableRigSimNode
 from cable_rig_sim.statics import solve_statics
+from tests.ros_harness import Nodes, params
 
 
-class Harness:
+class Harness(Nodes):
     """Rig node, sensor node and a probe node on one executor; drives the rig in lockstep."""
 
     def __init__(self, context: Any) -> None:
-        overrides = [
-            Parameter("wall_timer", value=False),
-            Parameter("publish_clock", value=True),
-            Parameter("initial_tilt_deg", value=[2.0, -1.0]),
-        ]
-        self.rig = CableRigSimNode(context=context, parameter_overrides=overrides)
-        self.sensor = AngleSensorSimNode(
-            context=context, parameter_overrides=[Parameter("noise_std_deg", value=0.0)]
+        super().__init__(context)
+        overrides = {"wall_timer": False, "publish_clock": True, "initial_tilt_deg": [2.0, -1.0]}
+        self.rig = self.add(CableRigSimNode(context=context, parameter_overrides=params(overrides)))
+        self.sensor = self.add(
+            AngleSensorSimNode(context=context, parameter_overrides=params({"noise_std_deg": 0.0}))
         )
-        self.probe = Node("probe", context=context)
         self.got: dict[str, list[Any]] = {k: [] for k in ("imu", "tilt", "joints", "incl", "diag")}
         self.got["clock"] = []
         sub = self.probe.create_subscription
@@ -49,19 +44,9 @@ class Harness:
         sub(Vector3Stamped, "/rig/inclination", self.got["incl"].append, qos_profile_sensor_data)
         self.cmd = self.probe.create_publisher(Float64MultiArray, "/rig/position_commands", 10)
         self.imu_pub = self.probe.create_publisher(Imu, "/rig/imu", 10)
-        self.executor = SingleThreadedExecutor(context=context)
-        for node in (self.rig, self.sensor, self.probe):
-            self.executor.add_node(node)
         # Local discovery: the probe must see the rig's subscription before commanding.
         self.spin_until(lambda: self.cmd.get_subscription_count() > 0)
         self.spin_until(lambda: self.rig.count_subscribers("/rig/imu") >= 2)
-
-    def spin_until(self, done: Callable[[], bool], max_spins: int = 500) -> None:
-        for _ in range(max_spins):
-            if done():
-                return
-            self.executor.spin_once(timeout_sec=0.01)
-        raise AssertionError("condition not reached")
 
     def advance(self, steps: int) -> None:
         """Step the rig and deliver everything it published."""
@@ -70,10 +55,6 @@ class Harness:
             n = len(self.got["tilt"]) + 1
             self.spin_until(lambda n=n: len(self.got["tilt"]) >= n)
             self.drain()
-
-    def drain(self) -> None:
-        for _ in range(20):
-            self.executor.spin_once(timeout_sec=0.001)
 
     def command(self, data: list[float]) -> None:
         count = self.rig_commands()
@@ -87,11 +68,6 @@ class Harness:
         self.drain()
         statuses = [s for m in self.got["diag"] for s in m.status if s.name == STATUS_NAME]
         return statuses[-1]
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        for node in (self.rig, self.sensor, self.probe):
-            node.destroy_node()
 
 
 @pytest.fixture

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
@@ -17,49 +15,30 @@ from cable_rig_sim import ros_params
 from cable_rig_sim.node import CableRigSimNode
 from cable_rig_sim.physics import CableRig
 from cable_rig_sim.statics import StaticsError
+from tests.ros_harness import Nodes, params
 
 TILT_DEG = [2.0, -1.0]
 
 
-class Rig:
+class Rig(Nodes):
     """The rig node (stepped by hand) and a probe node with a /rig/reset client."""
 
     def __init__(self, context: Any) -> None:
-        overrides = [
-            Parameter("wall_timer", value=False),
-            Parameter("initial_tilt_deg", value=TILT_DEG),
-        ]
-        self.node = CableRigSimNode(context=context, parameter_overrides=overrides)
-        self.probe = Node("probe", context=context)
+        super().__init__(context)
+        overrides = params({"wall_timer": False, "initial_tilt_deg": TILT_DEG})
+        self.node = self.add(CableRigSimNode(context=context, parameter_overrides=overrides))
         self.client = self.probe.create_client(Trigger, "/rig/reset")
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
         self.spin_until(self.client.service_is_ready)
-
-    def spin_until(self, done: Callable[[], bool], max_spins: int = 500) -> None:
-        for _ in range(max_spins):
-            if done():
-                return
-            self.executor.spin_once(timeout_sec=0.01)
-        raise AssertionError("condition not reached")
 
     def set(self, name: str, value: Any) -> Any:
         return self.node.set_parameters([Parameter(name, value=value)])[0]
 
     def reset(self) -> Trigger.Response:
-        future = self.client.call_async(Trigger.Request())
-        self.spin_until(future.done)
-        return future.result()
+        return self.call(self.client, Trigger.Request())
 
     def reset_rig(self) -> CableRig:
         """The rig a /rig/reset builds from the current parameters."""
         return CableRig(ros_params.to_rig_params(self.node._values()))
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture

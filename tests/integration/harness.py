@@ -15,9 +15,6 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -25,56 +22,64 @@ from std_srvs.srv import SetBool
 
 from angle_sensor_sim.node import AngleSensorSimNode
 from cable_rig_sim.node import CableRigSimNode
-from leveling_controller.node import STATUS_NAME, LevelingControllerNode
+from leveling_common import interface as wire
+from leveling_controller.node import LevelingControllerNode
+from tests.ros_harness import Nodes, namespaced, params
 
 STEP_S = 0.01
 SPINS_PER_STEP = 10  # callbacks per step: about 4, plus 3 every sample and 4 every tick
 
 
-class Loop:
-    """The three nodes plus a probe that records every topic and can inject messages."""
+class Loop(Nodes):
+    """The three nodes plus a probe that records every topic and can inject messages.
+
+    With ``namespace`` the whole set runs under it, on its own clock ``<namespace>/clock``.
+    """
 
     def __init__(
         self,
         context: Any,
         initial_tilt_deg: tuple[float, float] = (5.8, 2.7),
         controller_params: dict[str, Any] | None = None,
+        namespace: str = "",
     ) -> None:
+        super().__init__(context, namespace)
         rig_params = {
             "wall_timer": False,
             "publish_clock": True,
             "initial_tilt_deg": list(initial_tilt_deg),
         }
         ctl_params = {"use_sim_time": True, **(controller_params or {})}
-        self.rig = CableRigSimNode(context=context, parameter_overrides=_params(rig_params))
-        self.sensor = AngleSensorSimNode(context=context, parameter_overrides=_params({"seed": 1}))
-        self.controller = LevelingControllerNode(
-            context=context, parameter_overrides=_params(ctl_params)
+        args = namespaced(namespace, f"{namespace}/clock" if namespace else "")
+        common = {"context": context, "cli_args": args}
+        self.rig = self.add(CableRigSimNode(parameter_overrides=params(rig_params), **common))
+        self.sensor = self.add(
+            AngleSensorSimNode(parameter_overrides=params({"seed": 1}), **common)
         )
-        self.probe = Node("probe", context=context)
+        self.controller = self.add(
+            LevelingControllerNode(parameter_overrides=params(ctl_params), **common)
+        )
         self.true_deg: list[tuple[float, np.ndarray]] = []
         self.measured_deg: list[tuple[float, np.ndarray]] = []
         self.unit_pos_m: list[np.ndarray] = []
         self.commands: list[list[float]] = []
-        self.outputs: list[list[float]] = []
+        self.outputs: list[Float64MultiArray] = []
         self.states: list[tuple[float, str, int, str]] = []  # (t, state, level, message)
         sub = self.probe.create_subscription
-        sub(Vector3Stamped, "/rig/inclination", self._on_measured, qos_profile_sensor_data)
-        sub(Float64MultiArray, "/rig/position_commands", self._on_command, 100)
-        sub(Float64MultiArray, "/leveling/output", lambda m: self.outputs.append(list(m.data)), 100)
-        sub(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
-        self.inject_pub = self.probe.create_publisher(
-            Vector3Stamped, "/rig/inclination", qos_profile_sensor_data
+        sub(Vector3Stamped, wire.INCLINATION, self._on_measured, qos_profile_sensor_data)
+        sub(Float64MultiArray, wire.POSITION_COMMANDS, self._on_command, 100)
+        sub(Float64MultiArray, wire.OUTPUT, self.outputs.append, 100)
+        sub(DiagnosticArray, wire.DIAGNOSTICS, self._on_diagnostics, 100)
+        self._inject_pub: Any = None  # made on first use: a second angle source is reported
+        self.joint_pub = self.probe.create_publisher(JointState, wire.JOINT_STATES, 10)
+        self.enable_client = self.probe.create_client(
+            SetBool, wire.resolve(wire.ENABLE, namespace or "/", wire.CONTROLLER_NODE)
         )
-        self.joint_pub = self.probe.create_publisher(JointState, "/rig/joint_states", 10)
-        self.enable_client = self.probe.create_client(SetBool, "/leveling_controller/enable")
-        self.executor = SingleThreadedExecutor(context=context)
         self._sensor_on = True
-        for node in (self.rig, self.sensor, self.controller, self.probe):
-            self.executor.add_node(node)
-        self.spin_until(lambda: self.rig.count_subscribers("/rig/imu") >= 1)
-        self.spin_until(lambda: self.controller.count_publishers("/rig/inclination") >= 2)
-        self.spin_until(lambda: self.rig.count_publishers("/rig/position_commands") >= 1)
+        incl = self.controller._angles.topic_name
+        self.spin_until(lambda: self.rig.count_subscribers(self.rig._imu_pub.topic_name) >= 1)
+        self.spin_until(lambda: self.controller.count_publishers(incl) >= 1)
+        self.spin_until(lambda: self.rig._commands.get_publisher_count() >= 1)
         self.spin_until(self.enable_client.service_is_ready)
 
     # ------------------------------------------------------------------ recording
@@ -86,17 +91,13 @@ class Loop:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for s in msg.status:
-            if s.name == STATUS_NAME:
+            if s.name == self.controller.status_name:
                 values = {kv.key: kv.value for kv in s.values}
                 self.states.append((self.rig.sim_time_s, values["state"], s.level[0], s.message))
 
     # ------------------------------------------------------------------ driving
     def spin_until(self, done: Callable[[], bool], max_spins: int = 2000) -> None:
-        for _ in range(max_spins):
-            if done():
-                return
-            self.executor.spin_once(timeout_sec=0.005)
-        raise AssertionError("condition not reached")
+        super().spin_until(done, max_spins, timeout_sec=0.005)
 
     def advance(self, seconds: float, each_step: Callable[[float], None] | None = None) -> None:
         """Run the loop for ``seconds`` of simulated time."""
@@ -121,14 +122,18 @@ class Loop:
         self._sensor_on = on
 
     def inject(self, theta_deg: tuple[float, float]) -> None:
+        if self._inject_pub is None:
+            self._inject_pub = self.probe.create_publisher(
+                Vector3Stamped, wire.INCLINATION, qos_profile_sensor_data
+            )
+            incl = self.controller._angles.topic_name
+            self.spin_until(lambda: self.controller.count_publishers(incl) >= 2)
         msg = Vector3Stamped()
         msg.vector.x, msg.vector.y = (math.radians(v) for v in theta_deg)
-        self.inject_pub.publish(msg)
+        self._inject_pub.publish(msg)
 
     def enable(self, on: bool) -> str:
-        future = self.enable_client.call_async(SetBool.Request(data=on))
-        self.spin_until(future.done)
-        return future.result().message
+        return self.call(self.enable_client, SetBool.Request(data=on)).message
 
     # ------------------------------------------------------------------ results
     def state(self) -> str:
@@ -137,12 +142,3 @@ class Loop:
     def series(self, which: str) -> tuple[np.ndarray, np.ndarray]:
         rows = self.true_deg if which == "true" else self.measured_deg
         return np.array([t for t, _ in rows]), np.array([v for _, v in rows])
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        for node in (self.rig, self.sensor, self.controller, self.probe):
-            node.destroy_node()
-
-
-def _params(values: dict[str, Any]) -> list[Parameter]:
-    return [Parameter(k, value=v) for k, v in values.items()]

@@ -15,6 +15,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
+from leveling_common.interface import OUTPUT_LABELS, output_labels
 from leveling_controller.evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
 
@@ -61,7 +62,8 @@ def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> No
     assert levels["HOLD"] == DiagnosticStatus.WARN[0] and levels["LEVEL"] == 0
     assert_commands_safe(loop)
     # /leveling/output: [u_x, u_y, u_x_lower, u_x_upper, u_y_lower, u_y_upper] in m.
-    first = loop.outputs[0]
+    assert output_labels(loop.outputs[0]) == OUTPUT_LABELS  # layout.dim names the fields
+    first = list(loop.outputs[0].data)
     assert len(first) == 6
     assert first[2] <= first[0] <= first[3] and first[4] <= first[1] <= first[5]
     assert first[0] < -0.02 and first[1] < -0.02  # paper preset at (5.8, 2.7): about -31, -34 mm

@@ -21,6 +21,7 @@ import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
+from leveling_common.validation import positive_finite
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
 
 __all__ = [
@@ -58,10 +59,7 @@ class EpisodeConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("duration_s", "physics_dt_s", "control_rate_hz"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be a positive finite number, got {value}")
+        positive_finite(self, "duration_s", "physics_dt_s", "control_rate_hz")
 
 
 @dataclass(frozen=True)

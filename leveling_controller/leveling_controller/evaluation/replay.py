@@ -45,6 +45,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from leveling_common import interface as wire
+from leveling_common.validation import positive_finite
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
@@ -65,9 +67,6 @@ __all__ = [
 
 ClockMode = Literal["auto", "sim", "wall"]
 Tie = Literal["auto", "before", "after"]
-# /diagnostics status of the controller node (leveling_controller.node.STATUS_NAME).
-STATUS_NAME = "leveling_controller: leveling"
-JOINTS = ("unit_x", "unit_y")
 _NS = 1_000_000_000
 
 
@@ -79,12 +78,12 @@ class ReplayError(BagError):
 class Topics:
     """Topic names of the run (the defaults of the architecture contract)."""
 
-    inclination: str = "/rig/inclination"
-    joint_states: str = "/rig/joint_states"
-    commands: str = "/rig/position_commands"
-    output: str = "/leveling/output"
-    diagnostics: str = "/diagnostics"
-    clock: str = "/clock"
+    inclination: str = wire.resolve(wire.INCLINATION)
+    joint_states: str = wire.resolve(wire.JOINT_STATES)
+    commands: str = wire.resolve(wire.POSITION_COMMANDS)
+    output: str = wire.resolve(wire.OUTPUT)
+    diagnostics: str = wire.DIAGNOSTICS
+    clock: str = wire.CLOCK
 
 
 @dataclass(frozen=True)
@@ -110,10 +109,7 @@ class ReplayOptions:
     topics: Topics = field(default_factory=Topics)
 
     def __post_init__(self) -> None:
-        for name in ("rate_hz", "joint_timeout_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be a positive finite number, got {value}")
+        positive_finite(self, "rate_hz", "joint_timeout_s")
         if self.clock not in ("auto", "sim", "wall"):
             raise ValueError(f"clock must be auto, sim or wall, got {self.clock!r}")
         for name in ("sample_tie", "joint_tie"):
@@ -280,14 +276,15 @@ def _event(names: Topics, m: Any, msg: Any) -> Event | None:
         theta = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))  # as the node does
         return Event("inclination", log_ns, theta, _time_ns(msg.header.stamp))
     if topic == names.joint_states:
-        return Event("joints", log_ns, _joint_positions(msg), _time_ns(msg.header.stamp))
+        pos = wire.joint_positions(msg.name, msg.position)  # None: the node ignores it
+        return Event("joints", log_ns, pos, _time_ns(msg.header.stamp))
     if topic == names.commands:
         return Event("command", log_ns, np.asarray(msg.data, dtype=float))
     if topic == names.output:
         return Event("output", log_ns, np.asarray(msg.data, dtype=float))
     if topic == names.diagnostics:
         for status in msg.status:
-            if status.name == STATUS_NAME:
+            if wire.status_subject(status.name) == wire.CONTROLLER_STATUS:
                 values = {kv.key: kv.value for kv in status.values}
                 return Event("diag", log_ns, values.get("state", ""), _time_ns(msg.header.stamp))
     return None
@@ -295,16 +292,6 @@ def _event(names: Topics, m: Any, msg: Any) -> Event | None:
 
 def _time_ns(t: Any) -> int:
     return int(t.sec) * _NS + int(t.nanosec)
-
-
-def _joint_positions(msg: Any) -> np.ndarray | None:
-    """[unit_x, unit_y] in m as the node reads them; None when the node would ignore it."""
-    names = list(msg.name)
-    try:
-        pos = np.array([msg.position[names.index(j)] for j in JOINTS], dtype=float)
-    except (ValueError, IndexError):
-        return None
-    return pos if np.all(np.isfinite(pos)) else None
 
 
 # ---------------------------------------------------------------------------- timeline
@@ -614,9 +601,7 @@ def _output_m(decision: Decision) -> np.ndarray | None:
     """/leveling/output exactly as the node builds it from a decision, m."""
     if decision.u_mm is None or decision.u_interval_mm is None:
         return None
-    lower, upper = decision.u_interval_mm
-    u_m = np.array([decision.u_mm[0], decision.u_mm[1], lower[0], upper[0]])
-    return np.append(u_m, [lower[1], upper[1]]) * 1e-3
+    return wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
 
 
 def _max_diff_mm(a: np.ndarray | None, b: np.ndarray | None) -> float:

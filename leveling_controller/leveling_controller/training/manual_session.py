@@ -30,6 +30,14 @@ import numpy as np
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
 from cable_rig_sim.statics import StaticsError, diagonals, solve_statics
+from leveling_common.interface import (
+    INCLINATION,
+    JOINT_NAMES,
+    JOINT_STATES,
+    POSITION_COMMANDS,
+    TRUE_INCLINATION,
+    resolve,
+)
 
 # Bag time zero: 2025-01-01T00:00:00Z. Log times and header stamps are this plus sim time,
 # so a replay's /clock (taken from log times) agrees with the stamps.
@@ -39,10 +47,10 @@ LOG_NAME = "operator_log.csv"
 # emit(kind, t_s, values): kind is one of the keys of TOPICS.
 Emit = Callable[[str, float, tuple[float, ...]], None]
 TOPICS = {
-    "inclination": ("/rig/inclination", "geometry_msgs/msg/Vector3Stamped"),
-    "joint_states": ("/rig/joint_states", "sensor_msgs/msg/JointState"),
-    "true_inclination": ("/rig/true_inclination", "geometry_msgs/msg/Vector3Stamped"),
-    "position_commands": ("/rig/position_commands", "std_msgs/msg/Float64MultiArray"),
+    "inclination": (resolve(INCLINATION), "geometry_msgs/msg/Vector3Stamped"),
+    "joint_states": (resolve(JOINT_STATES), "sensor_msgs/msg/JointState"),
+    "true_inclination": (resolve(TRUE_INCLINATION), "geometry_msgs/msg/Vector3Stamped"),
+    "position_commands": (resolve(POSITION_COMMANDS), "std_msgs/msg/Float64MultiArray"),
 }
 
 
@@ -377,7 +385,7 @@ def message_dict(kind: str, stamp_ns: int, values: tuple[float, ...]) -> dict:
     if kind == "joint_states":
         return {
             "header": {**header, "frame_id": ""},
-            "name": ["unit_x", "unit_y"],
+            "name": list(JOINT_NAMES),
             "position": list(values[:2]),
             "velocity": list(values[2:]),
             "effort": [],  # the units report no force

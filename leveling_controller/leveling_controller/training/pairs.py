@@ -38,6 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from leveling_common.interface import INCLINATION, JOINT_NAMES, JOINT_STATES, resolve
+
 REASONS = (
     "unsettled_start",
     "no_tilted_start",
@@ -265,7 +267,7 @@ def extract_pairs(
 
 
 def read_bag_series(
-    path: Path, angle_topic: str = "/rig/inclination", joint_topic: str = "/rig/joint_states"
+    path: Path, angle_topic: str = resolve(INCLINATION), joint_topic: str = resolve(JOINT_STATES)
 ) -> tuple[AngleSeries, JointSeries]:
     """Angle and joint-state series of a bag, times in s from the bag's first message.
 
@@ -314,10 +316,12 @@ def _joint_row(msg: Any, path: Path, topic: str) -> list[float]:
     """[pos_x, pos_y, vel_x, vel_y] of one JointState; velocities NaN when it has none."""
     names = list(msg.name)
     try:
-        k = (names.index("unit_x"), names.index("unit_y"))
+        k = (names.index(JOINT_NAMES[0]), names.index(JOINT_NAMES[1]))
         pos = [msg.position[k[0]], msg.position[k[1]]]
     except (ValueError, IndexError):
-        raise PairsError(f"{path}: {topic} has names {names}, need unit_x and unit_y") from None
+        raise PairsError(
+            f"{path}: {topic} has names {names}, need {' and '.join(JOINT_NAMES)}"
+        ) from None
     vel = [msg.velocity[i] for i in k] if len(msg.velocity) == len(names) else [np.nan] * 2
     return [*pos, *vel]
 

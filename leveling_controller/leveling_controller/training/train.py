@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from leveling_common.interface import INCLINATION, JOINT_STATES, resolve
 from t2fnn_core import IT2FNN, IlseResult, paper_model, train_ilse
 from t2fnn_core.tables import rule_table_csv, rule_table_markdown
 
@@ -56,8 +57,8 @@ class TrainOptions:
     network_preset: str = "paper"
     rmse_every: int = 5
     min_pairs: int = 25
-    angle_topic: str = "/rig/inclination"
-    joint_topic: str = "/rig/joint_states"
+    angle_topic: str = resolve(INCLINATION)
+    joint_topic: str = resolve(JOINT_STATES)
 
 
 def train_from_bag(bag: Path, out: Path, options: TrainOptions) -> dict[str, Any]:
