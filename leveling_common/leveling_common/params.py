@@ -133,20 +133,13 @@ def values(node: Node, names: Iterable[str], changes: Mapping[str, Any] | None =
 def read(node: Node, config: type, changes: Mapping[str, Any] | None = None) -> Any:
     """An instance of the dataclass ``config`` from the node's parameters.
 
-    Numbers are converted to the float a field's default has; arrays become tuples, so the
-    dataclass validates what it would get from Python. ``changes`` (name -> ROS value) are
-    the values an on-set callback is asked to accept.
+    Arrays become tuples, so the dataclass validates what it would get from Python.
+    ``changes`` (name -> ROS value) are the values an on-set callback is asked to accept.
 
     Raises:
         ValueError, TypeError: what the dataclass refuses (it names the field).
     """
-    names = [f.name for f in dataclasses.fields(config)]
-    kwargs = values(node, names, changes)
-    for name, value in kwargs.items():
-        integer = isinstance(value, int) and not isinstance(value, bool)
-        if integer and node.describe_parameter(name).type == Type.DOUBLE.value:
-            kwargs[name] = float(value)
-    return config(**kwargs)
+    return config(**values(node, [f.name for f in dataclasses.fields(config)], changes))
 
 
 def _infer(name: str, value: Any) -> Parameter.Type:

@@ -1,0 +1,118 @@
+"""leveling_common's rclpy pieces in-process: parameters from a dataclass, sender GIDs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from leveling_common import params as ros
+from leveling_common.sender import create_sender_subscription
+from tests.ros_harness import Nodes, params
+
+
+@dataclass(frozen=True)
+class Demo:
+    gain: float = field(default=2.0, metadata=ros.param("a gain", (0.0, 10.0)))
+    count: int = field(default=3, metadata=ros.param("a count", (1, 5)))
+    names: tuple[str, ...] = field(default=("a", "b"), metadata=ros.param("names", None, True))
+    offsets_m: tuple[float, ...] = field(
+        default=(), metadata=ros.param("offsets", type=ros.Type.DOUBLE_ARRAY)
+    )
+    label: str = field(default="x", metadata=ros.param("a label"))
+
+    def __post_init__(self) -> None:
+        if self.label == "bad":
+            raise ValueError("label must not be bad")
+
+
+def demo_node(context: Any, overrides: dict[str, Any] | None = None) -> Node:
+    node = Node("demo", context=context, parameter_overrides=params(overrides or {}))
+    ros.declare(node, Demo)
+    return node
+
+
+def test_descriptors_carry_description_range_read_only_and_array_types(ros_context: Any) -> None:
+    node = demo_node(ros_context)
+    try:
+        gain, count, names, offsets = node.describe_parameters(
+            ["gain", "count", "names", "offsets_m"]
+        )
+        assert gain.description == "a gain" and gain.type == ParameterType.PARAMETER_DOUBLE
+        assert gain.floating_point_range[0].to_value == 10.0
+        assert count.integer_range[0].from_value == 1 and count.integer_range[0].to_value == 5
+        assert names.read_only and names.type == ParameterType.PARAMETER_STRING_ARRAY
+        # An empty default is a double array, not the byte array ROS infers for [].
+        assert offsets.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+        assert ros.read(node, Demo) == Demo()
+    finally:
+        node.destroy_node()
+
+
+def test_set_values_ranges_and_an_empty_list_on_an_array(ros_context: Any) -> None:
+    node = demo_node(ros_context)
+    try:
+        assert node.set_parameters([Parameter("offsets_m", value=[0.1, 0.2])])[0].successful
+        assert ros.read(node, Demo).offsets_m == (0.1, 0.2)
+        assert node.set_parameters([Parameter("offsets_m", value=[])])[0].successful  # "[]"
+        assert ros.read(node, Demo).offsets_m == ()
+        assert not node.set_parameters([Parameter("gain", value=11.0)])[0].successful
+        assert not node.set_parameters([Parameter("names", value=["c", "d"])])[0].successful
+        with pytest.raises(ValueError, match="label must not be bad"):
+            ros.read(node, Demo, {"label": "bad"})
+    finally:
+        node.destroy_node()
+
+
+def test_overrides_fill_empty_arrays_and_read_only_ones(ros_context: Any) -> None:
+    node = demo_node(ros_context, {"gain": 4.0, "offsets_m": [1.0], "names": ["p", "q"]})
+    try:
+        demo = ros.read(node, Demo)
+        assert demo.offsets_m == (1.0,) and demo.names == ("p", "q") and demo.gain == 4.0
+    finally:
+        node.destroy_node()
+
+
+def test_a_field_without_spec_is_a_programming_error(ros_context: Any) -> None:
+    @dataclass
+    class Bare:
+        x: float = 1.0
+
+    node = Node("bare", context=ros_context)
+    try:
+        with pytest.raises(TypeError, match=r"Bare\.x: no ROS parameter spec"):
+            ros.declare(node, Bare)
+    finally:
+        node.destroy_node()
+
+
+def test_each_message_comes_with_the_gid_the_graph_lists_for_its_publisher(
+    ros_context: Any,
+) -> None:
+    nodes = Nodes(ros_context)
+    got: list[tuple[float, bytes]] = []
+    sub = create_sender_subscription(
+        nodes.probe, Float64MultiArray, "cmd", 10, lambda m, gid: got.append((m.data[0], gid))
+    )
+    try:
+        first = nodes.probe.create_publisher(Float64MultiArray, "cmd", 10)
+        second = nodes.probe.create_publisher(Float64MultiArray, "cmd", 10)
+        nodes.spin_until(lambda: sub.get_publisher_count() == 2)
+        for k in range(3):
+            first.publish(Float64MultiArray(data=[1.0 + k]))
+            second.publish(Float64MultiArray(data=[-1.0 - k]))
+        nodes.spin_until(lambda: len(got) == 6)
+        gids = {bytes(i.endpoint_gid) for i in nodes.probe.get_publishers_info_by_topic("/cmd")}
+        by_sender = {gid: sorted(v for v, g in got if g == gid) for _, gid in got}
+        assert set(by_sender) == gids and len(gids) == 2
+        assert sorted(by_sender.values()) == [[-3.0, -2.0, -1.0], [1.0, 2.0, 3.0]]
+        assert sub.topic_name == "/cmd"
+    finally:
+        nodes.probe.remove_waitable(sub)
+        sub.destroy()
+        nodes.close()
