@@ -40,6 +40,7 @@ from leveling_common.validation import positive_finite
 from leveling_controller.policy import (
     NETWORKS,
     Decision,
+    Keepalive,
     LevelingPolicy,
     PolicyConfig,
     State,
@@ -128,6 +129,14 @@ class ControllerNodeConfig:
         default=wire.JOINT_NAMES,
         metadata=ros.param("names of the two units in rig/joint_states: [x, y]", read_only=True),
     )
+    command_keepalive_s: float = field(
+        default=0.5,
+        metadata=ros.param(
+            "re-send the last target after this long without a command, s: the rig keeps "
+            "commands of one publisher until it is silent for its command_owner_timeout_s",
+            (0.01, 60.0),
+        ),
+    )
     max_model_gain_mm_per_deg: float = field(
         default=100.0,
         metadata=ros.param(
@@ -140,7 +149,7 @@ class ControllerNodeConfig:
 
     def __post_init__(self) -> None:
         positive_finite(self, "rate_hz", "joint_timeout_s", "diagnostics_period_s")
-        positive_finite(self, "max_model_gain_mm_per_deg")
+        positive_finite(self, "max_model_gain_mm_per_deg", "command_keepalive_s")
         if self.network not in NETWORKS:
             raise ValueError(
                 f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
@@ -169,7 +178,7 @@ class LevelingControllerNode(Node):
         self._joint_time_s = -math.inf
         self._bad_joint_states = 0
         self._received = {"samples": 0, "joint_states": 0}
-        self._last_target_m: np.ndarray | None = None
+        self._keepalive = Keepalive(cfg.command_keepalive_s)
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
@@ -211,6 +220,7 @@ class LevelingControllerNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self.config = ros.read(self, ControllerNodeConfig)
+        self._keepalive.period_s = self.config.command_keepalive_s
         if any(p.name in TUNING for p in params):
             self.policy.reconfigure(self._config())
             self.get_logger().info(f"policy reconfigured: {asdict(self.policy.config)}")
@@ -249,9 +259,9 @@ class LevelingControllerNode(Node):
         now = self._now_s()
         fresh = now - self._joint_time_s <= self.config.joint_timeout_s
         decision = self.policy.step(now, self._joint_pos_m if fresh else None)
-        if decision.target_m is not None:
-            self._cmd_pub.publish(Float64MultiArray(data=decision.target_m.tolist()))
-            self._last_target_m = decision.target_m
+        target_m = self._keepalive.command(now, decision.target_m)
+        if target_m is not None:
+            self._cmd_pub.publish(Float64MultiArray(data=target_m.tolist()))
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
             self._out_pub.publish(wire.output_message(values_m))
@@ -302,7 +312,7 @@ class LevelingControllerNode(Node):
             "theta_filtered_deg": _fmt(decision.theta_filtered_deg),
             "u_mm": _fmt(decision.u_mm),
             "unit_pos_m": _fmt(self._joint_pos_m),
-            "last_target_m": _fmt(self._last_target_m),
+            "last_target_m": _fmt(self._keepalive.last_target_m),
             "samples_received": str(self._received["samples"]),
             "joint_states_received": str(self._received["joint_states"]),
             "rejected_samples": str(self.policy.rejected_samples),

@@ -40,6 +40,7 @@ __all__ = [
     "NETWORKS",
     "Decision",
     "InverseModel",
+    "Keepalive",
     "LevelingPolicy",
     "MovingAverage",
     "PolicyConfig",
@@ -311,6 +312,29 @@ class LevelingPolicy:
         stroke = self.config.unit_stroke_m
         clipped = np.clip(target_m, -stroke, stroke)
         return clipped, bool(np.any(clipped != target_m))
+
+
+class Keepalive:
+    """The commands to send: the policy's targets, and the last one again after a silence.
+
+    The rig obeys one commander at a time and hands the command topic to another after its
+    owner has been silent for a while; the policy sends nothing while LEVEL. So the last
+    target is re-sent every ``period_s`` without one: the units are going there already.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.last_target_m: np.ndarray | None = None
+        self._sent_s = -math.inf
+
+    def command(self, t_s: float, target_m: np.ndarray | None) -> np.ndarray | None:
+        """What to send at ``t_s`` given the decision's target (None: nothing)."""
+        if target_m is None:
+            if self.last_target_m is None or t_s - self._sent_s < self.period_s:
+                return None
+            target_m = self.last_target_m
+        self.last_target_m, self._sent_s = target_m, t_s
+        return target_m
 
 
 def load_inverse_model(model_path: str | Path | None, network: str) -> InverseModel:

@@ -65,6 +65,7 @@ class Loop(Nodes):
         self.commands: list[list[float]] = []
         self.outputs: list[Float64MultiArray] = []
         self.states: list[tuple[float, str, int, str]] = []  # (t, state, level, message)
+        self.controller_values: list[dict[str, str]] = []  # the key-values of each report
         sub = self.probe.create_subscription
         sub(Vector3Stamped, wire.INCLINATION, self._on_measured, qos_profile_sensor_data)
         sub(Float64MultiArray, wire.POSITION_COMMANDS, self._on_command, 100)
@@ -93,6 +94,7 @@ class Loop(Nodes):
         for s in msg.status:
             if s.name == self.controller.status_name:
                 values = {kv.key: kv.value for kv in s.values}
+                self.controller_values.append(values)
                 self.states.append((self.rig.sim_time_s, values["state"], s.level[0], s.message))
 
     # ------------------------------------------------------------------ driving

@@ -115,7 +115,8 @@ def test_nan_is_rejected_out_of_range_faults_and_enable_re_arms(loop: Loop) -> N
     loop.sensor_enabled(True)  # real, in-range data again: FAULT stays latched
     loop.advance(2.0)
     assert loop.state() == "FAULT"
-    assert len(loop.commands) == n_commands
+    # No new target while latched: only the stop again, every 0.5 s (command keepalive).
+    assert loop.commands[n_commands:] == [loop.commands[n_commands - 1]] * 4
     stopped = np.array(loop.unit_pos_m[-150:])
     assert np.ptp(stopped, axis=0).max() < 1e-9
 
@@ -145,7 +146,8 @@ def test_a_spike_while_the_units_move_faults_and_stops_them_where_they_are(loop:
     at_trip = np.array(loop.unit_pos_m[-10])
     assert np.abs(stop - at_trip).max() < 2e-4  # the position then, not the old target
     loop.advance(2.0)
-    assert len(loop.commands) == n_before + 1  # and nothing after it while latched
+    # Nothing new after it while latched: the stop again every 0.5 s (command keepalive).
+    assert loop.commands[n_before + 1 :] == [loop.commands[n_before]] * 4
     rest = np.array(loop.unit_pos_m[-100:])
     assert np.ptp(rest, axis=0).max() < 1e-9
     # braking at 0.1 m/s^2 from 10 mm/s takes 0.5 mm at the most

@@ -49,7 +49,13 @@ from leveling_common import interface as wire
 from leveling_common.validation import positive_finite
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
-from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
+from leveling_controller.policy import (
+    Decision,
+    InverseModel,
+    Keepalive,
+    LevelingPolicy,
+    PolicyConfig,
+)
 
 __all__ = [
     "ClockMode",
@@ -93,6 +99,7 @@ class ReplayOptions:
     Attributes:
         rate_hz: the node's ``rate_hz`` parameter.
         joint_timeout_s: the node's ``joint_timeout_s`` parameter.
+        command_keepalive_s: the node's ``command_keepalive_s`` parameter.
         policy: the node's tuning (its PolicyConfig parameters).
         clock: ``sim``, ``wall`` or ``auto`` (see the module docstring).
         sample_tie: angle samples at a tick's sim time: taken ``before`` or ``after`` it.
@@ -102,6 +109,7 @@ class ReplayOptions:
 
     rate_hz: float = 50.0
     joint_timeout_s: float = 0.5
+    command_keepalive_s: float = 0.5
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     clock: ClockMode = "auto"
     sample_tie: Tie = "auto"
@@ -109,7 +117,7 @@ class ReplayOptions:
     topics: Topics = field(default_factory=Topics)
 
     def __post_init__(self) -> None:
-        positive_finite(self, "rate_hz", "joint_timeout_s")
+        positive_finite(self, "rate_hz", "joint_timeout_s", "command_keepalive_s")
         if self.clock not in ("auto", "sim", "wall"):
             raise ValueError(f"clock must be auto, sim or wall, got {self.clock!r}")
         for name in ("sample_tie", "joint_tie"):
@@ -538,6 +546,7 @@ def replay_events(
         else opts.joint_tie
     )
     policy = LevelingPolicy(model, opts.policy)
+    keepalive = Keepalive(opts.command_keepalive_s)
     joint_pos: np.ndarray | None = None
     joint_s = -math.inf
     records: list[StepRecord] = []
@@ -557,19 +566,15 @@ def replay_events(
             compared += 1
             agreeing += tick.state == str(decision.state)
         out = _output_m(decision)
-        if (
-            decision.target_m is None
-            and out is None
-            and tick.command is None
-            and tick.output is None
-        ):
+        target_m = keepalive.command(now, decision.target_m)
+        if target_m is None and out is None and tick.command is None and tick.output is None:
             continue
         records.append(
             StepRecord(
                 now,
                 str(decision.state),
                 decision.reason,
-                decision.target_m,
+                target_m,
                 tick.command,
                 out,
                 tick.output,
