@@ -20,7 +20,7 @@ from typing import Any
 from cable_rig_sim.params import RigParams
 from leveling_common.interface import JOINT_NAMES
 from leveling_common.params import Param, Type, param
-from leveling_common.validation import positive_finite
+from leveling_common.validation import distinct_names, positive_finite
 
 # Fields that change the payload: applied while running (CableRig.set_payload).
 PAYLOAD_FIELDS = ("payload_mass_kg", "cog_offset_m", "added_weights", "initial_tilt_deg")
@@ -76,8 +76,7 @@ class RigNodeConfig:
     def __post_init__(self) -> None:
         positive_finite(self, "imu_rate_hz", "real_time_factor", "diagnostics_period_s")
         positive_finite(self, "command_owner_timeout_s")
-        if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2 or "" in self.joint_names:
-            raise ValueError(f"joint_names must be two different names, got {self.joint_names}")
+        distinct_names(self, "joint_names", 2)
 
 
 def _spec(description: str, bounds: tuple[float, float] | None = None, **kw: Any) -> Param:

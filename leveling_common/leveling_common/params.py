@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import weakref
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -26,6 +27,10 @@ if TYPE_CHECKING:
 
 Type = Parameter.Type
 _ARRAYS = (Type.DOUBLE_ARRAY, Type.INTEGER_ARRAY, Type.STRING_ARRAY, Type.BOOL_ARRAY)
+# Per node: its array parameters and their types (for the empty-list hook).
+_ARRAY_TYPES: weakref.WeakKeyDictionary[Node, dict[str, Parameter.Type]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 @dataclass(frozen=True)
@@ -159,10 +164,9 @@ def _infer(name: str, value: Any) -> Parameter.Type:
 
 def _array_types(node: Node) -> dict[str, Parameter.Type]:
     """The node's array parameters and their types; registers the empty-list hook once."""
-    kinds: dict[str, Parameter.Type] | None = getattr(node, "_leveling_array_types", None)
+    kinds = _ARRAY_TYPES.get(node)
     if kinds is None:
-        kinds = {}
-        node._leveling_array_types = kinds  # type: ignore[attr-defined]
+        kinds = _ARRAY_TYPES[node] = {}
         node.add_pre_set_parameters_callback(lambda params: _typed_empty_lists(kinds, params))
     return kinds
 

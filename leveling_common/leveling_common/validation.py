@@ -38,6 +38,13 @@ def positive_finite(config: object, *names: str) -> None:
             raise ValueError(f"{name} must be a positive finite number, got {value}")
 
 
+def distinct_names(config: object, name: str, count: int) -> None:
+    """Field ``name`` of ``config`` holds ``count`` different, non-empty names."""
+    names = tuple(getattr(config, name))
+    if len(names) != count or len(set(names)) != count or "" in names:
+        raise ValueError(f"{name} must be {count} different names, got {list(names)}")
+
+
 def non_negative_finite(config: object, *names: str) -> None:
     """Each field ``names`` of ``config`` is a finite number >= 0."""
     for name in names:

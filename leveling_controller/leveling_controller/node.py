@@ -36,7 +36,7 @@ from std_srvs.srv import SetBool
 from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import run_node
-from leveling_common.validation import positive_finite
+from leveling_common.validation import distinct_names, positive_finite
 from leveling_controller.policy import (
     NETWORKS,
     Decision,
@@ -154,8 +154,7 @@ class ControllerNodeConfig:
             raise ValueError(
                 f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
             )
-        if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2 or "" in self.joint_names:
-            raise ValueError(f"joint_names must be two different names, got {self.joint_names}")
+        distinct_names(self, "joint_names", 2)
 
 
 class LevelingControllerNode(Node):

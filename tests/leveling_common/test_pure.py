@@ -10,7 +10,12 @@ import pytest
 
 from leveling_common import interface as wire
 from leveling_common.ownership import CommandOwnership
-from leveling_common.validation import finite, non_negative_finite, positive_finite
+from leveling_common.validation import (
+    distinct_names,
+    finite,
+    non_negative_finite,
+    positive_finite,
+)
 
 
 @pytest.mark.parametrize(
@@ -71,6 +76,17 @@ def test_checks_name_the_field(check: object, a: object, message: str) -> None:
     with pytest.raises(ValueError) as info:
         check(Config(a=a), "a", "b")  # type: ignore[operator]
     assert str(info.value) == message
+
+
+def test_distinct_names() -> None:
+    @dataclass
+    class Joints:
+        names: tuple[str, ...]
+
+    distinct_names(Joints(("a", "b")), "names", 2)
+    for bad in (("a",), ("a", "a"), ("a", "")):
+        with pytest.raises(ValueError, match=r"names must be 2 different names, got"):
+            distinct_names(Joints(bad), "names", 2)
 
 
 def test_checks_pass_good_values() -> None:

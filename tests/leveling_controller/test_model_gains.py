@@ -43,7 +43,7 @@ def test_a_model_with_weights_a_million_times_too_large_is_refused() -> None:
     assert check_model_gains(scaled(paper_model(), 10.0), 1000.0) > 100.0
     with pytest.raises(ValueError):
         check_model_gains(scaled(paper_model(), 10.0), 100.0)
-    with pytest.raises(ValueError):  # outputs near the float limit: not finite or huge
+    with pytest.raises(ValueError), np.errstate(over="ignore"):  # near the float limit
         check_model_gains(scaled(paper_model(), 2e306), 100.0)
 
 

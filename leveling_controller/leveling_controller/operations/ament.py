@@ -22,7 +22,13 @@ from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 DISTRIBUTION = "t2fnn-leveling"
-PACKAGES = ("t2fnn_core", "leveling_common", "cable_rig_sim", "angle_sensor_sim", "leveling_controller")
+PACKAGES = (
+    "t2fnn_core",
+    "leveling_common",
+    "cable_rig_sim",
+    "angle_sensor_sim",
+    "leveling_controller",
+)
 MARKER_DIR = Path("share/ament_index/resource_index/packages")
 
 
