@@ -22,6 +22,7 @@ rig between two steps: the change takes effect at the time it was set.
 from __future__ import annotations
 
 import copy
+import sys
 import threading
 from collections.abc import Collection
 from typing import Any
@@ -402,8 +403,11 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of ``cable-rig-sim``; standard ``--ros-args`` are honoured.
 
     Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when a parameter is bad.
-    Two threads: the wall timer steps while parameter changes and resets are worked out.
+    Two threads: the wall timer steps while parameter changes and resets are worked out;
+    a 1 ms interpreter switch interval (5 ms by default) lets the timer thread in quickly
+    while the other one computes.
     """
+    sys.setswitchinterval(0.001)
     run_node(
         "cable_rig_sim",
         CableRigSimNode,

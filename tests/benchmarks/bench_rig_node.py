@@ -1,0 +1,86 @@
+"""Benchmark of the rig node: does a payload change at run time silence rig/imu?
+
+Run: ``.venv/bin/python -m tests.benchmarks.bench_rig_node``. Starts ``cable-rig-sim`` as a
+process (wall timer, 100 Hz), sets ``cog_offset_m`` three times through the parameter
+service and prints the longest gap between two rig/imu messages around each change, as a
+ratio to the longest gap of the same run without a change. For scale, the same run times
+what a rebuild on the stepping path would cost: ``CableRig.set_payload`` in this process.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+COGS_M = [(0.02, 0.0, -0.2), (0.0, 0.03, -0.2), (0.01, 0.01, -0.25)]
+
+
+def max_gap_s(stamps: list[float]) -> float:
+    return max(b - a for a, b in itertools.pairwise(stamps))
+
+
+def main() -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(random.randint(110, 200))
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from sensor_msgs.msg import Imu
+
+    from cable_rig_sim.physics import CableRig, RigParams
+
+    rig = CableRig(RigParams())
+    start = time.perf_counter()
+    for cog in COGS_M:
+        rig.set_payload(cog_offset_m=cog)
+    inline_s = (time.perf_counter() - start) / len(COGS_M)
+
+    exe = Path(sys.executable).parent / "cable-rig-sim"
+    proc = subprocess.Popen([str(exe)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node("bench_rig_node")
+    stamps: list[float] = []
+    node.create_subscription(Imu, "/rig/imu", lambda _: stamps.append(time.monotonic()), 100)
+    client = AsyncParameterClient(node, "/cable_rig_sim")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 60
+        while len(stamps) < 300 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        steady_s = max_gap_s(stamps[-200:])
+        gaps_s = []
+        for cog in COGS_M:
+            t0 = time.monotonic()
+            future = client.set_parameters([Parameter("cog_offset_m", value=list(cog))])
+            executor.spin_until_future_complete(future, timeout_sec=30)
+            settled = time.monotonic() + 1.0
+            while time.monotonic() < settled:
+                executor.spin_once(timeout_sec=0.01)
+            gaps_s.append(max_gap_s([t for t in stamps if t >= t0 - 0.05]))
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        node.destroy_node()
+        rclpy.shutdown()
+    print(f"longest rig/imu gap without a change: {steady_s * 1e3:.0f} ms (period 10 ms)")
+    for cog, gap_s in zip(COGS_M, gaps_s, strict=True):
+        print(
+            f"cog_offset_m -> {list(cog)}: longest gap {gap_s * 1e3:.0f} ms = "
+            f"{gap_s / steady_s:.2f} x the steady one"
+        )
+    print(
+        f"a rebuild on the stepping path (set_payload here): {inline_s * 1e3:.0f} ms = "
+        f"{inline_s / steady_s:.1f} x the steady gap"
+    )
+
+
+if __name__ == "__main__":
+    main()
