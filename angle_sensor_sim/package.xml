@@ -6,6 +6,7 @@
   <description>Accelerometer-based inclinometer model and the angle_sensor_sim node (/rig/imu to /rig/inclination).</description>
   <maintainer email="maintainers@t2fnn-leveling.invalid">t2fnn-leveling maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>leveling_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

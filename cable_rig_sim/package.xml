@@ -6,6 +6,7 @@
   <description>Simulated cable-driven parallel mechanism with an eccentric hanging payload: rig physics and the cable_rig_sim node.</description>
   <maintainer email="maintainers@t2fnn-leveling.invalid">t2fnn-leveling maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>leveling_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -6,6 +6,7 @@
   <description>T2FNN inverse controller that levels an eccentric payload on a cable-driven parallel mechanism, with the demo supervisor, bag tools, training and experiments.</description>
   <maintainer email="maintainers@t2fnn-leveling.invalid">t2fnn-leveling maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>leveling_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
