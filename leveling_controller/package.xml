@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <buildtool_depend>ament_python</buildtool_depend>
 
+  <exec_depend>leveling_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>t2fnn_core</exec_depend>
   <exec_depend>cable_rig_sim</exec_depend>

@@ -15,6 +15,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
+from leveling_common.interface import OUTPUT_LABELS, output_labels
 from leveling_controller.evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
 
@@ -61,7 +62,8 @@ def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> No
     assert levels["HOLD"] == DiagnosticStatus.WARN[0] and levels["LEVEL"] == 0
     assert_commands_safe(loop)
     # /leveling/output: [u_x, u_y, u_x_lower, u_x_upper, u_y_lower, u_y_upper] in m.
-    first = loop.outputs[0]
+    assert output_labels(loop.outputs[0]) == OUTPUT_LABELS  # layout.dim names the fields
+    first = list(loop.outputs[0].data)
     assert len(first) == 6
     assert first[2] <= first[0] <= first[3] and first[4] <= first[1] <= first[5]
     assert first[0] < -0.02 and first[1] < -0.02  # paper preset at (5.8, 2.7): about -31, -34 mm
@@ -113,7 +115,8 @@ def test_nan_is_rejected_out_of_range_faults_and_enable_re_arms(loop: Loop) -> N
     loop.sensor_enabled(True)  # real, in-range data again: FAULT stays latched
     loop.advance(2.0)
     assert loop.state() == "FAULT"
-    assert len(loop.commands) == n_commands
+    # No new target while latched: only the stop again, every 0.5 s (command keepalive).
+    assert loop.commands[n_commands:] == [loop.commands[n_commands - 1]] * 4
     stopped = np.array(loop.unit_pos_m[-150:])
     assert np.ptp(stopped, axis=0).max() < 1e-9
 
@@ -143,7 +146,8 @@ def test_a_spike_while_the_units_move_faults_and_stops_them_where_they_are(loop:
     at_trip = np.array(loop.unit_pos_m[-10])
     assert np.abs(stop - at_trip).max() < 2e-4  # the position then, not the old target
     loop.advance(2.0)
-    assert len(loop.commands) == n_before + 1  # and nothing after it while latched
+    # Nothing new after it while latched: the stop again every 0.5 s (command keepalive).
+    assert loop.commands[n_before + 1 :] == [loop.commands[n_before]] * 4
     rest = np.array(loop.unit_pos_m[-100:])
     assert np.ptp(rest, axis=0).max() < 1e-9
     # braking at 0.1 m/s^2 from 10 mm/s takes 0.5 mm at the most
