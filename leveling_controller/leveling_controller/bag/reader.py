@@ -17,20 +17,32 @@ encoding, broken metadata.yaml) is a `BagError` that names the file and what is 
 from __future__ import annotations
 
 import heapq
+import mmap
 import struct
-from collections.abc import Collection, Iterator
+import zlib
+from collections.abc import Callable, Collection, Iterator
 from contextlib import ExitStack
+from operator import itemgetter
 from pathlib import Path
 from typing import Any, BinaryIO, NamedTuple
 
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel
+from mcap.records import Channel, ChunkIndex
 
 from . import schema
 from .errors import BagError
 from .metadata import FILE_NAME
+from .scan import (
+    OP_DATA_END,
+    OP_FOOTER,
+    ChunkDamage,
+    chunk_head,
+    chunk_messages,
+    chunk_records,
+    message_index_count,
+)
 from .topic import Topic
 from .writer import MAGIC, PROFILE
 
@@ -156,23 +168,91 @@ def topic_of(path: Path, channel: Channel, schemas: dict[int, Any]) -> Topic:
     return Topic(channel.topic, sch.name, tuple(qos), channel.metadata.get("topic_type_hash", ""))
 
 
+class Damage(NamedTuple):
+    """A part of a file that fails its check: a chunk (by position and byte offset) or the
+    data section as a whole (``chunk`` 0), with what its message indexes say it held."""
+
+    path: Path
+    chunk: int  # 1-based position among the file's chunks; 0: the data section
+    chunks: int
+    offset: int
+    why: str
+    messages: dict[str, int]
+
+    def __str__(self) -> str:
+        where = (
+            f"chunk {self.chunk} of {self.chunks} (byte {self.offset})"
+            if self.chunk
+            else ("data section")
+        )
+        held = f", held {sum(self.messages.values())} messages" if self.messages else ""
+        return f"{self.path}: {where} {self.why}{held}"
+
+
 class _File(NamedTuple):
     path: Path
-    reader: SeekingReader
+    buf: Any  # the file's bytes (an mmap)
     topics: dict[int, Topic]
+    chunks: list[ChunkIndex]  # by file offset
+    data_end: int  # offset of the DataEnd record (0: none found)
+
+
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
+
+
+def _summary_damage(path: Path, buf: Any) -> str | None:
+    """Why the footer or summary cannot be trusted (None when its CRC holds or is absent)."""
+    at = len(buf) - len(MAGIC) - _FOOTER.size
+    if at < len(MAGIC):
+        return "has no room for a footer"
+    op, length, summary_start, _, crc = _FOOTER.unpack_from(buf, at)
+    if op != OP_FOOTER or length != _FOOTER.size - 9:
+        return "has a damaged footer"
+    if summary_start == 0:
+        return None
+    if summary_start > at:
+        return "has a damaged footer (summary offset past the end)"
+    if crc and zlib.crc32(buf[summary_start : at + _FOOTER.size - 4]) != crc:
+        return "has a damaged summary (its CRC fails)"
+    return None
+
+
+def _clusters(chunks: list[ChunkIndex]) -> Iterator[list[ChunkIndex]]:
+    """Chunks in groups whose log-time ranges overlap, groups in log-time order.
+
+    A group of one chunk is the common case (a recorder writes chunks in time order) and
+    needs no merge; overlapping chunks are merged by log time, ties in file order.
+    """
+    group: list[ChunkIndex] = []
+    group_end = 0
+    for c in sorted(chunks, key=lambda c: (c.message_start_time, c.chunk_start_offset)):
+        if group and c.message_start_time > group_end:
+            yield sorted(group, key=lambda c: c.chunk_start_offset)
+            group = []
+        group_end = max(group_end, c.message_end_time) if group else c.message_end_time
+        group.append(c)
+    if group:
+        yield sorted(group, key=lambda c: c.chunk_start_offset)
 
 
 class BagReader:
     """Reads a bag directory (metadata.yaml and .mcap files) or a single .mcap file.
 
+    Every chunk read is CRC-checked; a chunk that fails is never delivered. By default it
+    raises a `BagError` naming file, chunk and byte offset; with ``on_damage`` it is skipped
+    and reported to that function instead (``--skip-damaged`` of the tools).
+
     Args:
         path: The bag directory or .mcap file.
+        on_damage: Called once per damaged chunk met while reading; None: raise.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, on_damage: Callable[[Damage], None] | None = None) -> None:
         self.path = Path(path)
+        self.on_damage = on_damage
         self._stack: ExitStack | None = None
         self._files: list[_File] = []
+        self._reported: set[tuple[Path, int]] = set()
         self.topics: dict[str, Topic] = {}
         self.counts: dict[str, int] = {}
         self.compression: set[str] = set()
@@ -207,16 +287,19 @@ class BagReader:
         except OSError as exc:
             raise BagError(f"cannot open {path}: {exc.strerror}") from None
         check_mcap_ends(path, stream, self.path)
+        buf = self._stack.enter_context(mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ))
+        if why := _summary_damage(path, buf):
+            raise BagError(f"{path} {why}; run `bag-recover {self.path}`")
         try:
             reader = SeekingReader(stream)
             header = reader.get_header()
             summary = reader.get_summary()
         except _DAMAGED as exc:
-            raise BagError(f"{path} is damaged: {exc}") from None
+            raise BagError(f"{path} is damaged: {exc}; run `bag-recover {self.path}`") from None
         if header.profile != PROFILE:
             raise BagError(f"{path} has MCAP profile {header.profile!r}, expected {PROFILE!r}")
         if summary is None or summary.statistics is None:
-            raise BagError(f"{path} has no summary; run `bag-recover {path}`")
+            raise BagError(f"{path} has no summary; run `bag-recover {self.path}`")
         topics = {cid: topic_of(path, ch, summary.schemas) for cid, ch in summary.channels.items()}
         stats = summary.statistics
         for cid, topic in topics.items():
@@ -228,14 +311,18 @@ class BagReader:
             self._spans.append((stats.message_start_time, stats.message_end_time))
         self.compression |= {c.compression or "none" for c in summary.chunk_indexes}
         self.chunk_count += len(summary.chunk_indexes)
-        self._files.append(_File(path, reader, topics))
+        footer_at = len(buf) - len(MAGIC) - _FOOTER.size
+        summary_start = _FOOTER.unpack_from(buf, footer_at)[2]
+        data_end = summary_start - 13 if summary_start >= 13 + len(MAGIC) else 0
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        self._files.append(_File(path, buf, topics, chunks, data_end))
 
     def close(self) -> None:
         """Close all files."""
+        self._files = []
         if self._stack is not None:
             self._stack.close()
             self._stack = None
-        self._files = []
 
     @property
     def start_ns(self) -> int:
@@ -273,7 +360,9 @@ class BagReader:
         start_ns: int | None = None,
         stop_ns: int | None = None,
     ) -> Iterator[BagMessage]:
-        """Messages in log-time order.
+        """Messages in log-time order (ties in file order), from CRC-checked chunks only.
+
+        Reads only the chunks that hold a wanted topic, each decompressed once.
 
         Args:
             topics: Only these topics (all when None).
@@ -281,25 +370,92 @@ class BagReader:
             stop_ns: Only messages logged before this time.
 
         Raises:
-            BagError: A chunk cannot be read.
+            BagError: A chunk is damaged (unless ``on_damage`` is set).
         """
         if self._stack is None:
             raise BagError(f"{self.path} is not open")
         wanted = None if topics is None else set(topics)
         streams = [self._iter_file(f, wanted, start_ns, stop_ns) for f in self._files]
-        yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
+        if len(streams) == 1:
+            yield from streams[0]
+        else:
+            yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
 
     def _iter_file(
         self, file: _File, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
     ) -> Iterator[BagMessage]:
+        names = {cid: (t.name, t.type) for cid, t in file.topics.items()}
+        ids = None
+        if topics is not None:
+            ids = frozenset(cid for cid, (name, _) in names.items() if name in topics)
+            if not ids:
+                return
+        chunks = [
+            c
+            for c in file.chunks
+            if (ids is None or not c.message_index_offsets or ids & c.message_index_offsets.keys())
+            and (start_ns is None or c.message_end_time >= start_ns)
+            and (stop_ns is None or c.message_start_time < stop_ns)
+        ]
+        lo = -1 if start_ns is None else start_ns
+        hi = 1 << 64 if stop_ns is None else stop_ns
+        for group in _clusters(chunks):
+            rows = [r for c in group for r in self._chunk_rows(file, c, ids)]
+            rows.sort(key=_LOG_TIME)  # stable: ties stay in file order
+            for log_ns, pub_ns, cid, data in rows:
+                if lo <= log_ns < hi and cid in names:
+                    name, type_name = names[cid]
+                    yield BagMessage(name, type_name, log_ns, pub_ns, data)
+
+    def _chunk_rows(
+        self, file: _File, chunk: ChunkIndex, ids: frozenset[int] | None
+    ) -> list[tuple[int, int, int, bytes]]:
         try:
-            for _, channel, msg in file.reader.iter_messages(
-                topics=topics, starting_at=start_ns, ending_before=stop_ns
-            ):
-                topic = file.topics[channel.id]
-                yield BagMessage(topic.name, topic.type, msg.log_time, msg.publish_time, msg.data)
-        except _DAMAGED as exc:
-            raise BagError(f"{file.path} is damaged: {exc}") from None
+            return chunk_messages(self._chunk_records(file, chunk), ids)
+        except ChunkDamage as exc:
+            damage = self._damage(file, chunk, str(exc))
+        if self.on_damage is None:
+            raise BagError(f"{damage}; run `bag-recover {self.path}`")
+        if (file.path, chunk.chunk_start_offset) not in self._reported:
+            self._reported.add((file.path, chunk.chunk_start_offset))
+            self.on_damage(damage)
+        return []
+
+    @staticmethod
+    def _chunk_records(file: _File, chunk: ChunkIndex) -> bytes:
+        head = chunk_head(file.buf, chunk.chunk_start_offset)
+        if head.end != chunk.chunk_start_offset + chunk.chunk_length:
+            raise ChunkDamage("does not match its chunk index (length)")
+        return chunk_records(file.buf, head)
+
+    def _damage(self, file: _File, chunk: ChunkIndex, why: str) -> Damage:
+        held = {}
+        end = chunk.chunk_start_offset + chunk.chunk_length + chunk.message_index_length
+        for cid, offset in chunk.message_index_offsets.items():
+            count = message_index_count(file.buf, offset, end)
+            if count and cid in file.topics:
+                name = file.topics[cid].name
+                held[name] = held.get(name, 0) + count
+        ordinal = file.chunks.index(chunk) + 1
+        return Damage(file.path, ordinal, len(file.chunks), chunk.chunk_start_offset, why, held)
+
+    def check(self) -> list[Damage]:
+        """Check every chunk (and the data-section CRC where written); what fails.
+
+        Reads and decompresses the whole bag once, delivering nothing.
+        """
+        if self._stack is None:
+            raise BagError(f"{self.path} is not open")
+        found = []
+        for file in self._files:
+            for chunk in file.chunks:
+                try:
+                    chunk_messages(self._chunk_records(file, chunk), frozenset())
+                except ChunkDamage as exc:
+                    found.append(self._damage(file, chunk, str(exc)))
+            if why := _data_section_damage(file):
+                found.append(Damage(file.path, 0, len(file.chunks), 0, why, {}))
+        return found
 
     def decoded(
         self,
@@ -316,3 +472,17 @@ class BagReader:
 
         for m in self.messages(topics, start_ns, stop_ns):
             yield m, deserialize_message(m.data, schema.message_class(m.type))
+
+
+_LOG_TIME = itemgetter(0)
+
+
+def _data_section_damage(file: _File) -> str | None:
+    """Why the data section's CRC fails (None when it holds or was not written)."""
+    at = file.data_end
+    if not at or at + 13 > len(file.buf) or file.buf[at] != OP_DATA_END:
+        return None
+    (crc,) = struct.unpack_from("<I", file.buf, at + 9)
+    if crc and zlib.crc32(file.buf[:at]) != crc:
+        return "fails its CRC (damage outside the chunks: schemas, channels or indexes)"
+    return None
