@@ -8,6 +8,7 @@ from typing import Any
 
 import yaml
 
+from .errors import BagError
 from .topic import Topic
 
 VERSION = 9
@@ -83,6 +84,10 @@ def write_metadata(bag_dir: Path, topics: list[Topic], files: list[FileSummary])
     }
     path = bag_dir / FILE_NAME
     tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
-    tmp.replace(path)
+    try:
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise BagError(f"cannot write {path}: {exc.strerror or exc}") from None
     return path

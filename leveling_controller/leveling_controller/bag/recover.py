@@ -1,131 +1,202 @@
-"""bag-recover: rebuild a bag cut off by a kill or power loss from its complete chunks.
+"""bag-recover: rebuild a damaged bag from every readable record, losing nothing it could keep.
 
-A recorder killed with SIGKILL leaves an .mcap without summary and footer, and no
-metadata.yaml. Every complete chunk is still in the file: this reads them sequentially
-(CRC-checked), writes them into a new, finished .mcap in place of the damaged one (kept as
-``<name>.mcap.damaged``), and writes metadata.yaml for a bag directory. Intact files are
-left untouched.
+Damage comes from a killed recorder or a power cut (no summary or footer, no
+metadata.yaml), a full disk, or a flaky card or share (flipped or zeroed bytes anywhere).
+`scan.scan` walks the whole file past any damage: every chunk whose CRC holds and every
+complete record outside chunks is kept, damaged chunks are skipped whole, unreadable bytes
+up to the next valid record. The result is written beside the original
+(``<name>.mcap.recovering``), checked by reading it back, and only then put in place of
+the original, which is kept as ``<name>.mcap.damaged``. A write error (a full disk) leaves
+the original untouched. A bag directory gets a fresh metadata.yaml. Intact files are left
+alone, so running it twice is harmless.
 """
 
 from __future__ import annotations
 
 import argparse
+import mmap
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
-
-from mcap.records import Channel, Chunk, Header, McapRecord, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
 
 from .cli import run_cli
 from .errors import BagError
-from .metadata import FileSummary, write_metadata
-from .reader import _DAMAGED, BagReader, bag_files, check_mcap_ends, mcap_files_in, topic_of
+from .metadata import FILE_NAME, FileSummary, write_metadata
+from .reader import BagReader, bag_files, mcap_files_in, topic_of
+from .scan import ScanResult, scan
 from .topic import Topic
-from .writer import PROFILE, McapFile
+from .writer import MAGIC, PROFILE, McapFile
 
 
-class Recovered(NamedTuple):
-    """The outcome for one .mcap file."""
+@dataclass
+class Recovered:
+    """The outcome for one .mcap file: what was kept and what was lost."""
 
     path: Path
     rebuilt: bool
-    message_count: int
+    kept: dict[str, int] = field(default_factory=dict)  # messages per topic
+    lost: dict[str, int] = field(default_factory=dict)  # per topic, from damaged chunks' indexes
+    chunks_kept: int = 0
+    chunks_lost: int = 0
+    bytes_lost: int = 0
+    damage: list[str] = field(default_factory=list)
+    kept_as: Path | None = None  # where the damaged original now is
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the file after recovery."""
+        return sum(self.kept.values())
+
+    def line(self) -> str:
+        """One line for the user: kept, lost, where the original went."""
+        if not self.rebuilt:
+            return f"{self.path}: intact, {self.message_count} messages"
+        text = (
+            f"{self.path}: rebuilt, kept {self.message_count} messages{_per_topic(self.kept)} "
+            f"from {self.chunks_kept} chunks"
+        )
+        if self.chunks_lost or self.bytes_lost:
+            lost = sum(self.lost.values())
+            held = f" holding at least {lost} messages{_per_topic(self.lost)}" if lost else ""
+            text += (
+                f"; lost {self.chunks_lost} damaged chunks{held}, "
+                f"{self.bytes_lost} bytes unreadable ({'; '.join(self.damage[:3])}"
+                f"{'; ...' if len(self.damage) > 3 else ''})"
+            )
+        else:
+            text += "; nothing lost (only the index, footer or end marker was damaged)"
+        return text + f"; original kept as {self.kept_as.name if self.kept_as else '-'}"
 
 
-def _complete_records(path: Path, stream: Iterator[McapRecord]) -> Iterator[McapRecord]:
-    """Records up to the first incomplete or corrupt one; chunks broken into their records."""
+def _per_topic(counts: dict[str, int]) -> str:
+    return f" ({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))})" if counts else ""
+
+
+def _scan_file(path: Path) -> ScanResult:
     try:
-        for record in stream:
-            if isinstance(record, Chunk):
-                yield from breakup_chunk(record, validate_crc=True)
-            else:
-                yield record
-    except _DAMAGED:
-        return  # the cut-off tail
+        with path.open("rb") as stream:
+            if path.stat().st_size == 0:
+                raise BagError(f"{path} is empty: not an MCAP file")
+            with mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+                magic = buf[: len(MAGIC)] == MAGIC
+                found = scan(buf, len(MAGIC) if magic else 0)
+    except OSError as exc:
+        raise BagError(f"cannot read {path}: {exc.strerror}") from None
+    if not magic and found.header_profile is None and not found.data:
+        raise BagError(f"{path} is not an MCAP file (no magic, no readable record)")
+    if found.header_profile is not None and found.header_profile != PROFILE:
+        raise BagError(f"{path} has MCAP profile {found.header_profile!r}, expected {PROFILE!r}")
+    return found
 
 
-def rebuild(path: Path, out: Path) -> int:
-    """Write every message of complete chunks of ``path`` into a finished MCAP ``out``.
-
-    Returns:
-        The number of messages recovered.
+def rebuild(path: Path, out: Path) -> Recovered:
+    """Write every readable message of ``path`` into a finished MCAP file ``out``.
 
     Raises:
-        BagError: ``path`` is not an MCAP file of profile ros2, or ``out`` exists.
+        BagError: ``path`` is not a ros2 MCAP file, a channel's schema is unusable, or
+            ``out`` cannot be written (it is removed then).
     """
-    with path.open("rb") as stream:
-        records = _complete_records(path, StreamReader(stream, emit_chunks=True).records)
-        first = next(records, None)
-        if not isinstance(first, Header):
-            raise BagError(f"{path} is not an MCAP file (no header record)")
-        if first.profile != PROFILE:
-            raise BagError(f"{path} has MCAP profile {first.profile!r}, expected {PROFILE!r}")
-        compression = _first_compression(path)
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, int] = {}  # old channel id -> new
-        count = 0
-        mcap = McapFile(out, compression=compression)
-        mcap.open()
-        try:
-            for record in records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel) and record.id not in channels:
-                    topic: Topic = topic_of(path, record, schemas)
-                    definition = schemas[record.schema_id].data.decode()
-                    channels[record.id] = mcap.add_topic(topic, definition)
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    mcap.write(
-                        channels[record.channel_id],
-                        record.data,
-                        record.log_time,
-                        record.publish_time,
+    found = _scan_file(path)
+    result = Recovered(
+        path,
+        True,
+        chunks_kept=found.chunks_kept,
+        chunks_lost=found.chunks_damaged,
+        bytes_lost=found.bytes_unreadable,
+        damage=found.damage,
+    )
+    for cid, n in found.lost_by_channel.items():
+        name = found.channels[cid].topic if cid in found.channels else f"channel {cid}"
+        result.lost[name] = result.lost.get(name, 0) + n
+    mcap = McapFile(out, compression=found.compression or "")
+    mcap.open()
+    try:
+        ids: dict[int, int | None] = {}  # old channel id -> new (None: no usable channel)
+        for _, messages in found.data:
+            for log_ns, pub_ns, cid, data in messages:
+                if cid not in ids:
+                    ids[cid] = _add_channel(path, mcap, found, cid)
+                new = ids[cid]
+                if new is None:
+                    result.lost["(no channel record)"] = (
+                        result.lost.get("(no channel record)", 0) + 1
                     )
-                    count += 1
-        finally:
-            mcap.close()
-    return count
+                    continue
+                mcap.write(new, data, log_ns, pub_ns)
+                topic = found.channels[cid].topic
+                result.kept[topic] = result.kept.get(topic, 0) + 1
+        mcap.close()
+    except BaseException:
+        mcap.abandon()
+        out.unlink(missing_ok=True)
+        raise
+    return result
 
 
-def _first_compression(path: Path) -> str:
-    with path.open("rb") as stream:
-        try:
-            for record in StreamReader(stream, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    return record.compression
-        except _DAMAGED:
-            pass
-    return ""
+def _add_channel(path: Path, mcap: McapFile, found: ScanResult, cid: int) -> int | None:
+    channel = found.channels.get(cid)
+    if channel is None:
+        return None
+    topic: Topic = topic_of(path, channel, found.schemas)
+    try:
+        definition = found.schemas[channel.schema_id].data.decode()
+    except UnicodeDecodeError:
+        raise BagError(f"{path}: schema of {channel.topic} is not UTF-8 text") from None
+    return mcap.add_topic(topic, definition)
+
+
+def _intact(path: Path) -> int | None:
+    """The message count of a file that reads back whole (None when damaged)."""
+    try:
+        with BagReader(path) as reader:
+            return None if reader.check() else reader.message_count
+    except BagError:
+        return None
+
+
+def recover_file(path: Path) -> Recovered:
+    """Rebuild one .mcap if it is damaged; the original is replaced only once the result
+    verifies.
+
+    Raises:
+        BagError: It cannot be rebuilt (not a ros2 MCAP file, or the result cannot be
+            written, e.g. a full disk); the original is then untouched.
+    """
+    count = _intact(path)
+    if count is not None:
+        with BagReader(path) as reader:
+            return Recovered(path, False, kept=dict(reader.counts))
+    tmp = path.with_name(path.name + ".recovering")
+    tmp.unlink(missing_ok=True)
+    try:
+        result = rebuild(path, tmp)
+    except BagError as exc:
+        raise BagError(f"{exc}; {path} is untouched") from None
+    if _intact(tmp) != result.message_count:
+        tmp.unlink(missing_ok=True)
+        raise BagError(f"the rebuilt {tmp.name} does not read back whole; {path} is untouched")
+    kept_as = path.with_name(path.name + ".damaged")
+    n = 1
+    while kept_as.exists():
+        kept_as = path.with_name(f"{path.name}.damaged.{n}")
+        n += 1
+    path.replace(kept_as)
+    tmp.replace(path)
+    result.kept_as = kept_as
+    return result
 
 
 def recover(bag: Path) -> list[Recovered]:
     """Rebuild every damaged .mcap of a bag (directory or file); rewrite a directory's metadata.
 
     Raises:
-        BagError: The bag does not exist or a file is not a ros2 MCAP file.
+        BagError: The bag does not exist, a file is not a ros2 MCAP file, or a result
+            cannot be written.
     """
-    results = []
-    # A directory's metadata.yaml may be missing or stale after a kill: go by its files.
+    # A directory's metadata.yaml may be missing, stale or damaged: go by its files.
     files = mcap_files_in(bag) if bag.is_dir() else bag_files(bag)
-    for path in files:
-        with path.open("rb") as stream:
-            try:
-                check_mcap_ends(path, stream)
-                damaged = False
-            except BagError:
-                damaged = True
-        if not damaged:
-            with BagReader(path) as reader:
-                results.append(Recovered(path, False, reader.message_count))
-            continue
-        tmp = path.with_name(path.name + ".recovering")
-        tmp.unlink(missing_ok=True)
-        count = rebuild(path, tmp)
-        path.replace(path.with_name(path.name + ".damaged"))
-        tmp.replace(path)
-        results.append(Recovered(path, True, count))
+    results = [recover_file(path) for path in files]
     if bag.is_dir():
         _write_metadata(bag, [r.path for r in results])
     return results
@@ -148,8 +219,8 @@ def parser() -> argparse.ArgumentParser:
     """The bag-recover command line."""
     p = argparse.ArgumentParser(
         prog="bag-recover",
-        description="Rebuild a bag cut off by a kill or power loss from every complete chunk, "
-        "and write its metadata.yaml.",
+        description="Rebuild a damaged bag (cut off, bytes flipped or lost, summary or footer "
+        f"damaged) from every readable record, and write its {FILE_NAME}.",
     )
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     return p
@@ -161,8 +232,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         for r in recover(args.bag):
-            state = "rebuilt" if r.rebuilt else "intact"
-            print(f"{r.path}: {state}, {r.message_count} messages")
+            print(r.line())
+        if args.bag.is_dir():
+            print(f"{args.bag / FILE_NAME}: written")
         return 0
 
     return run_cli("bag-recover", body)

@@ -177,6 +177,7 @@ class ScanResult:
     channels: dict[int, Channel] = field(default_factory=dict)
     # In file order: ("chunk", messages) for an intact chunk, ("message", message) outside one.
     data: list[tuple[int, list[tuple[int, int, int, bytes]]]] = field(default_factory=list)
+    compression: str | None = None  # of the first intact chunk
     chunks_kept: int = 0
     chunks_damaged: int = 0
     lost_by_channel: dict[int, int] = field(default_factory=dict)  # from damaged chunks' indexes
@@ -343,6 +344,8 @@ class _Scan:
             return head.end
         self.after_damaged_chunk = False
         r.chunks_kept += 1
+        if r.compression is None:
+            r.compression = head.compression
         r.data.append((OP_CHUNK, messages))
         return head.end
 

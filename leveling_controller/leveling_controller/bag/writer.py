@@ -13,6 +13,7 @@ rebuilds the rest).
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import zlib
 from collections.abc import Callable
@@ -94,6 +95,7 @@ class McapFile:
         self._chunk_bytes = chunk_bytes
         self._chunk_interval_ns = int(chunk_interval_s * 1e9)
         self._stream: BinaryIO | None = None
+        self._failed: BagError | None = None
         self._schemas: dict[str, Schema] = {}
         self._channels: dict[str, Channel] = {}
         self._sequence: dict[int, int] = {}
@@ -222,9 +224,28 @@ class McapFile:
         self._index = {}
 
     def close(self) -> None:
-        """Write the last chunk, the summary and the footer, and close the file."""
+        """Write the last chunk, the summary and the footer, and close the file.
+
+        Raises:
+            BagError: A write fails (the file is closed and left cut off: recoverable).
+        """
         if self._stream is None:
             return
+        try:
+            self._finish()
+        finally:
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Close the file as it is, without summary or footer (after a write error)."""
+        stream, self._stream = self._stream, None
+        if stream is not None:
+            # The buffered tail may not be writable either: the file then ends earlier.
+            with contextlib.suppress(OSError):
+                stream.close()
+
+    def _finish(self) -> None:
+        assert self._stream is not None
         self.flush()
         builder = RecordBuilder()
         DataEnd(data_section_crc=0).write(builder)
@@ -258,8 +279,6 @@ class McapFile:
             summary_start=summary_start, summary_offset_start=offsets_start, summary_crc=crc
         ).write(builder)
         self._write(summary + builder.end() + MAGIC)
-        self._stream.close()
-        self._stream = None
 
     def _statistics(self) -> Statistics:
         return Statistics(
@@ -279,9 +298,20 @@ class McapFile:
         return self._stream.tell()
 
     def _write(self, data: bytes) -> None:
+        """Write and hand to the OS; a write error (ENOSPC, EIO, ...) becomes a BagError.
+
+        After one, every later write fails the same way: the file ends at its last
+        complete chunk, which `bag-recover` restores.
+        """
+        if self._failed is not None:
+            raise BagError(str(self._failed))
         assert self._stream is not None, f"{self.path} is not open"
-        self._stream.write(data)
-        self._stream.flush()
+        try:
+            self._stream.write(data)
+            self._stream.flush()
+        except OSError as exc:
+            self._failed = BagError(f"cannot write {self.path}: {exc.strerror or exc}")
+            raise self._failed from None
 
 
 class BagWriter:
@@ -384,8 +414,14 @@ class BagWriter:
         """Finish the current file and write metadata.yaml."""
         if self._file is None:
             return
-        self._file.close()
-        self._file = None
+        file, self._file = self._file, None
+        try:
+            file.close()
+        except BagError as exc:
+            raise BagError(
+                f"{exc}; recording stopped, {file.path.name} ends at its last complete chunk: "
+                f"free space, then run `bag-recover {self.path}`"
+            ) from None
         write_metadata(self.path, self.topics, self._files)
 
     def _next_file(self) -> McapFile:
