@@ -9,7 +9,7 @@ from datetime import datetime
 from pathlib import Path
 
 from .cli import run_cli
-from .reader import BagReader
+from .reader import BagReader, Damage
 
 
 def _time(ns: int) -> str:
@@ -26,9 +26,13 @@ def _size(n: int) -> str:
     raise AssertionError("unreachable")
 
 
-def describe(bag: BagReader) -> str:
-    """The ``ros2 bag info``-style text of an open bag."""
+def describe(bag: BagReader, damage: Sequence[Damage] = ()) -> str:
+    """The ``ros2 bag info``-style text of an open bag, with the damage `BagReader.check`
+    found (which chunks, what they held) in place of a healthy count."""
     duration_s = bag.duration_ns / 1e9
+    held = sum(sum(d.messages.values()) for d in damage)
+    chunks = sum(1 for d in damage if d.chunk)
+    unreadable = f" ({held} of them in {chunks} damaged chunks: unreadable)" if chunks else ""
     lines = [
         f"Files:             {', '.join(p.name for p in bag.files)}",
         f"Bag size:          {_size(bag.size_bytes)}",
@@ -36,7 +40,7 @@ def describe(bag: BagReader) -> str:
         f"Duration:          {duration_s:.9f}s",
         f"Start:             {_time(bag.start_ns)}",
         f"End:               {_time(bag.end_ns)}",
-        f"Messages:          {bag.message_count}",
+        f"Messages:          {bag.message_count}{unreadable}",
         f"Chunks:            {bag.chunk_count}",
         f"Compression:       {', '.join(sorted(bag.compression)) or 'none'} (MCAP chunks)",
     ]
@@ -52,6 +56,10 @@ def describe(bag: BagReader) -> str:
         )
     if not bag.topics:
         lines.append("Topic information: (none)")
+    for i, d in enumerate(damage):
+        lines.append(f"{'Damage: ' if i == 0 else ' ' * 8}{' ' * 11}{d}")
+    if damage:
+        lines.append(f"{' ' * 19}run `bag-recover {bag.path}` to rebuild it from what is intact")
     return "\n".join(lines)
 
 
@@ -68,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         with BagReader(args.bag) as bag:
-            print(describe(bag))
+            print(describe(bag, bag.check()))
         return 0
 
     return run_cli("bag-info", body)

@@ -19,7 +19,7 @@ from typing import Any
 from . import schema
 from .cli import run_cli, without_ros_args
 from .errors import BagError
-from .reader import BagReader
+from .reader import BagReader, Damage
 from .topic import Topic, keep_last_qos
 
 _SLICE_S = 0.05  # longest uninterrupted sleep: how quickly a stop request is noticed
@@ -45,6 +45,8 @@ class Player:
         remap: Topic renames, recorded name -> published name.
         clock_hz: Publish /clock from bag time at this rate (0: no /clock).
         loop: Start again at the end, until stopped.
+        max_gap_s: A log-time gap longer than this is skipped, not waited for (a bad
+            timestamp must not stall playback for hours).
     """
 
     def __init__(
@@ -58,6 +60,7 @@ class Player:
         remap: Mapping[str, str] | None = None,
         clock_hz: float = 0.0,
         loop: bool = False,
+        max_gap_s: float = 60.0,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise BagError(f"rate must be a positive number, got {rate}")
@@ -65,6 +68,8 @@ class Player:
             raise BagError(f"start offset must be a number of seconds >= 0, got {start_offset_s}")
         if not (math.isfinite(clock_hz) and clock_hz >= 0):
             raise BagError(f"clock rate must be a number of Hz >= 0, got {clock_hz}")
+        if not max_gap_s > 0:
+            raise BagError(f"max gap must be a number of seconds > 0, got {max_gap_s}")
         if unknown := set(topics or ()) - set(bag.topics):
             raise BagError(f"{bag.path} has no topic {', '.join(sorted(unknown))}")
         self.node = node
@@ -74,6 +79,7 @@ class Player:
         self.start_ns = bag.start_ns + int(start_offset_s * 1e9)
         self.clock_period_ns = int(1e9 / clock_hz) if clock_hz > 0 else 0
         self.loop = loop
+        self.max_gap_ns = max_gap_s * 1e9
         remap = remap or {}
         self._publishers = {
             name: self._publisher(bag.topics[name], remap.get(name, name)) for name in self.topics
@@ -120,12 +126,17 @@ class Player:
     def _play_once(self, should_stop: Callable[[], bool]) -> bool:
         wall0 = time.monotonic_ns()
         next_clock = wall0
+        previous_ns, skipped_ns = self.start_ns, 0
         for m in self.bag.messages(self.topics, start_ns=self.start_ns):
-            due = wall0 + int((m.log_time_ns - self.start_ns) / self.rate)
+            if m.log_time_ns - previous_ns > self.max_gap_ns:
+                skipped_ns += m.log_time_ns - previous_ns
+            previous_ns = m.log_time_ns
+            due = wall0 + int((m.log_time_ns - skipped_ns - self.start_ns) / self.rate)
             while True:
                 now = time.monotonic_ns()
                 if self._clock is not None and now >= next_clock:
-                    self._publish_clock(self.start_ns + int((now - wall0) * self.rate))
+                    bag_ns = self.start_ns + skipped_ns + int((now - wall0) * self.rate)
+                    self._publish_clock(bag_ns)
                     next_clock = now + self.clock_period_ns
                 if should_stop():
                     return False
@@ -144,6 +155,25 @@ class Player:
         msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
         assert self._clock is not None
         self._clock.publish(msg)
+
+
+def survey(
+    bag: BagReader, topics: Collection[str] | None, start_ns: int, max_gap_ns: float
+) -> tuple[int, list[tuple[int, int]]]:
+    """Read what a playback will play once, before it starts: damage shows up now (a
+    `BagError`, or the bag's ``on_damage``), not halfway through.
+
+    Returns:
+        The number of messages and the log-time gaps above ``max_gap_ns`` as
+        (log time after the gap, gap length), in ns.
+    """
+    count, gaps, previous_ns = 0, [], start_ns
+    for m in bag.messages(topics, start_ns=start_ns):
+        if m.log_time_ns - previous_ns > max_gap_ns:
+            gaps.append((m.log_time_ns, m.log_time_ns - previous_ns))
+        previous_ns = m.log_time_ns
+        count += 1
+    return count, gaps
 
 
 def _remap(text: str) -> tuple[str, str]:
@@ -183,6 +213,18 @@ def parser() -> argparse.ArgumentParser:
         metavar="S",
         help="wait up to S seconds for discovery before the first message (default 1)",
     )
+    p.add_argument(
+        "--max-gap",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="skip log-time gaps longer than S seconds instead of waiting (default 60)",
+    )
+    p.add_argument(
+        "--skip-damaged",
+        action="store_true",
+        help="play every intact chunk of a damaged bag (default: refuse it)",
+    )
     return p
 
 
@@ -197,7 +239,9 @@ def _play(argv: list[str]) -> int:
 
     args = parser().parse_args(without_ros_args("bag-play", argv))
     stop: list[int] = []
-    with BagReader(args.bag) as bag:
+    skipped: list[Damage] = []
+    with BagReader(args.bag, on_damage=skipped.append if args.skip_damaged else None) as bag:
+        _survey(bag, args, skipped)
         signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum))
         signal.signal(signal.SIGTERM, lambda signum, _frame: stop.append(signum))
         rclpy.init(args=["bag-play", *argv], signal_handler_options=SignalHandlerOptions.NO)
@@ -212,6 +256,7 @@ def _play(argv: list[str]) -> int:
                 remap=dict(args.remap),
                 clock_hz=args.clock,
                 loop=args.loop,
+                max_gap_s=args.max_gap,
             )
             player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop))
             count = player.play(lambda: bool(stop))
@@ -220,6 +265,34 @@ def _play(argv: list[str]) -> int:
             rclpy.try_shutdown()
     print(f"bag-play: published {count} messages from {args.bag}", file=sys.stderr)
     return 0
+
+
+def _survey(bag: BagReader, args: argparse.Namespace, skipped: list[Damage]) -> None:
+    """Refuse a damaged bag, or say what --skip-damaged skips; say which gaps are skipped."""
+    if not args.max_gap > 0:
+        raise BagError(f"--max-gap must be a number of seconds > 0, got {args.max_gap}")
+    offset_s = args.start_offset if math.isfinite(args.start_offset) else 0.0  # Player checks
+    start_ns = bag.start_ns + int(max(offset_s, 0.0) * 1e9)
+    try:
+        _, gaps = survey(bag, args.topics, start_ns, args.max_gap * 1e9)
+    except BagError as exc:
+        raise BagError(f"{exc} (or play its intact chunks with --skip-damaged)") from None
+    if skipped:
+        held = sum(sum(d.messages.values()) for d in skipped)
+        print(
+            f"bag-play: skipping {len(skipped)} damaged chunks ({held} messages): "
+            f"{'; '.join(str(d) for d in skipped[:2])}{'; ...' if len(skipped) > 2 else ''}",
+            file=sys.stderr,
+        )
+    if gaps:
+        total_s = sum(gap for _, gap in gaps) / 1e9
+        first_at, first = gaps[0]
+        print(
+            f"bag-play: {len(gaps)} log-time gaps above --max-gap {args.max_gap:g} s "
+            f"({total_s:.1f} s in all, the first {first / 1e9:.1f} s before "
+            f"{first_at / 1e9:.3f}): skipped, not waited for",
+            file=sys.stderr,
+        )
 
 
 if __name__ == "__main__":

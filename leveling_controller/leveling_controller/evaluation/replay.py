@@ -38,7 +38,7 @@ the node took it):
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -46,7 +46,7 @@ from typing import Any, Literal
 import numpy as np
 
 from leveling_controller.bag.errors import BagError
-from leveling_controller.bag.reader import BagReader
+from leveling_controller.bag.reader import BagReader, Damage
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
 
 __all__ = [
@@ -248,8 +248,14 @@ class ReplayResult:
 
 
 # ---------------------------------------------------------------------------- reading
-def read_events(bag_path: str | Path, topics: Topics | None = None) -> list[Event]:
+def read_events(
+    bag_path: str | Path,
+    topics: Topics | None = None,
+    on_damage: Callable[[Damage], None] | None = None,
+) -> list[Event]:
     """The messages a replay needs, decoded, in log-time order.
+
+    ``on_damage``: skip damaged chunks and report each to it (None: refuse the bag).
 
     Raises:
         BagError: The bag cannot be read.
@@ -257,7 +263,7 @@ def read_events(bag_path: str | Path, topics: Topics | None = None) -> list[Even
             controller's outputs (commands and /leveling/output).
     """
     names = topics or Topics()
-    with BagReader(bag_path) as bag:
+    with BagReader(bag_path, on_damage=on_damage) as bag:
         present = set(bag.topics)
         needed = [names.inclination, names.joint_states]
         missing = [t for t in needed if t not in present]

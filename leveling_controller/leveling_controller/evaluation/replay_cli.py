@@ -22,11 +22,15 @@ from pathlib import Path
 import numpy as np
 
 from leveling_controller.bag.cli import run_cli
+from leveling_controller.bag.errors import BagError
+from leveling_controller.bag.reader import Damage
 from leveling_controller.evaluation.replay import (
+    ReplayError,
     ReplayOptions,
     ReplayResult,
     StepRecord,
-    replay_bag,
+    read_events,
+    replay_events,
 )
 from leveling_controller.policy import NETWORKS, PolicyConfig, load_inverse_model, model_source
 from t2fnn_core import ModelFileError
@@ -81,6 +85,11 @@ def parser() -> argparse.ArgumentParser:
         default="auto",
         help="the node's clock: sim (use_sim_time, /clock) or wall; auto detects it",
     )
+    p.add_argument(
+        "--skip-damaged",
+        action="store_true",
+        help="replay every intact chunk of a damaged bag (default: refuse it)",
+    )
     for name in ("sample", "joint"):
         p.add_argument(
             f"--{name}-tie",
@@ -132,7 +141,19 @@ def _replay(args: argparse.Namespace) -> int:
     except (ModelFileError, ValueError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
-    result = replay_bag(args.bag, model, options)
+    skipped: list[Damage] = []
+    try:
+        events = read_events(
+            args.bag, options.topics, skipped.append if args.skip_damaged else None
+        )
+    except ReplayError:
+        raise
+    except BagError as exc:
+        raise BagError(f"{exc} (or replay its intact chunks with --skip-damaged)") from None
+    if skipped:
+        held = sum(sum(d.messages.values()) for d in skipped)
+        print(f"{PROG}: skipped {len(skipped)} damaged chunks ({held} messages): {skipped[0]}")
+    result = replay_events(events, model, options)
     print(f"{args.bag}: {args.network} from {model_source(args.model)}")
     for line in result.summary.lines():
         print(f"  {line}")
