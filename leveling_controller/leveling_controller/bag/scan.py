@@ -84,7 +84,7 @@ def chunk_head(buf: Any, offset: int) -> ChunkHead:
         raise ChunkDamage("has a garbled compression name") from None
     (rlen,) = _U64.unpack_from(buf, offset + 41 + clen)
     data_start = offset + 49 + clen
-    if data_start + rlen != end or usize > MAX_CHUNK_BYTES or start_ns > end_ns:
+    if data_start + rlen != end or usize > MAX_CHUNK_BYTES:
         raise ChunkDamage("has a garbled header")
     return ChunkHead(offset, end, start_ns, end_ns, usize, crc, compression, data_start, end)
 
@@ -243,7 +243,7 @@ class _Scan:
     def run(self, start: int) -> ScanResult:
         pos = start
         while pos < self.size:
-            end = self._record(pos, strict=False)
+            end = self._record(pos)
             if end is None:
                 end = self._resync(pos + 1)
                 self.result.bytes_unreadable += end - pos
@@ -267,17 +267,34 @@ class _Scan:
         """The offset of the next record that proves itself valid (or the end of the file)."""
         while (match := _RESYNC.search(self.buf, pos)) is not None:
             at = match.start()
-            if self._record(at, strict=True) is not None:
+            if self._proves_itself(at):
                 return at
             pos = at + 1
         return self.size
 
-    def _record(self, pos: int, *, strict: bool) -> int | None:
-        """Take the record at ``pos`` in; its end offset, or None when it is not valid there.
+    def _proves_itself(self, pos: int) -> bool:
+        """Whether a record to pick up again at starts at ``pos``: a chunk whose CRC holds,
+        or a schema or channel that parses exactly (nothing is taken in here)."""
+        buf = self.buf
+        if pos + 9 > self.size:
+            return False
+        op, length = _RECORD.unpack_from(buf, pos)
+        end = pos + 9 + length
+        try:
+            if op == OP_CHUNK:
+                chunk_messages(chunk_records(buf, chunk_head(buf, pos)), frozenset())
+            elif op == OP_SCHEMA and end <= self.size:
+                _schema(buf, pos + 9, end)
+            elif op == OP_CHANNEL and end <= self.size:
+                _channel(buf, pos + 9, end)
+            else:
+                return False
+        except (ChunkDamage, ValueError, UnicodeDecodeError, struct.error):
+            return False
+        return True
 
-        ``strict`` (resynchronising): only a chunk whose CRC holds or a schema or channel
-        that parses exactly counts, and nothing is taken in unless it does.
-        """
+    def _record(self, pos: int) -> int | None:
+        """Take the record at ``pos`` in; its end offset, or None when it is not valid there."""
         buf, r = self.buf, self.result
         if pos + 9 > self.size:
             return None
@@ -285,10 +302,8 @@ class _Scan:
         end = pos + 9 + length
         if op not in KNOWN_OPCODES or end > self.size:
             return None
-        if strict and op not in (OP_SCHEMA, OP_CHANNEL, OP_CHUNK):
-            return None
         if op == OP_CHUNK:
-            return self._chunk(pos, strict)
+            return self._chunk(pos)
         if op == OP_MESSAGE_INDEX:
             count = message_index_count(buf, pos, end)
             if count is None:
@@ -324,7 +339,7 @@ class _Scan:
             return None
         return end
 
-    def _chunk(self, pos: int, strict: bool) -> int | None:
+    def _chunk(self, pos: int) -> int | None:
         r = self.result
         try:
             head = chunk_head(self.buf, pos)
@@ -333,8 +348,6 @@ class _Scan:
         try:
             messages = chunk_messages(chunk_records(self.buf, head))
         except ChunkDamage as exc:
-            if strict:
-                return None
             # The record's frame holds (its length fits its fields): skip exactly it, and
             # count what the message indexes after it say it held.
             r.chunks_damaged += 1
