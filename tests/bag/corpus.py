@@ -80,11 +80,11 @@ TYPES = {
 
 def write_base(path: Path, compression: str, jitter: dict[int, int] | None = None) -> Path:
     """A bag directory at ``path`` in chunks of 0.1 s (about 40 chunks)."""
+    from rclpy.qos import QoSProfile
+
     from leveling_controller.bag import schema
     from leveling_controller.bag.topic import Topic
     from leveling_controller.bag.writer import BagWriter
-
-    from rclpy.qos import QoSProfile
 
     reliable = schema.qos_dict(QoSProfile(depth=10))
     with BagWriter(path, compression=compression, chunk_interval_s=0.1) as writer:

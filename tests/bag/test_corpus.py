@@ -202,12 +202,10 @@ def _tools(variant: Variant, intact: Counter[tuple[int, bytes]], tally: Tally, w
 
     r = run(as_tool("player", play_captured))
     tally.check(variant, "Player", r, not Counter(node.sent) - payloads, "published damaged data")
-    tally.check(variant, "leveling-replay", run(lambda: replay_cli.main([path])))
-    tally.check(
-        variant,
-        "leveling-replay --skip-damaged",
-        run(lambda: replay_cli.main([path, "--skip-damaged"])),
-    )
+    r = tally.check(variant, "leveling-replay", run(lambda: replay_cli.main([path])))
+    if "--skip-damaged" in r.err:  # elsewhere it would repeat the run above
+        r = run(lambda: replay_cli.main([path, "--skip-damaged"]))
+        tally.check(variant, "leveling-replay --skip-damaged", r)
     copy = work / variant.path.name
     if variant.path.is_dir():
         shutil.copytree(variant.path, copy)

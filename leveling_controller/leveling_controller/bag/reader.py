@@ -47,6 +47,12 @@ from .topic import Topic
 from .writer import MAGIC, PROFILE
 
 _DAMAGED = (McapError, struct.error, ValueError, EOFError, KeyError, OSError)
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: 10x faster to open a bag
+
+
+def _load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` through libyaml where it is built in."""
+    return yaml.load(text, Loader=_YAML_LOADER)
 
 
 class BagMessage(NamedTuple):
@@ -89,7 +95,7 @@ def metadata_file_paths(meta: Path) -> list[str]:
         return BagError(f"{meta}: not a rosbag2 metadata file ({why})")
 
     try:
-        doc = yaml.safe_load(meta.read_text())
+        doc = _load_yaml(meta.read_text())
     except UnicodeDecodeError:
         raise bad("not UTF-8 text") from None
     except yaml.YAMLError as exc:
@@ -162,7 +168,7 @@ def topic_of(path: Path, channel: Channel, schemas: dict[int, Any]) -> Topic:
     if sch.encoding != "ros2msg":
         raise BagError(f"{path}: schema {sch.name} is {sch.encoding!r}, not ros2msg")
     try:
-        qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "") or "[]") or []
+        qos = _load_yaml(channel.metadata.get("offered_qos_profiles", "") or "[]") or []
     except yaml.YAMLError:
         raise BagError(f"{path}: topic {channel.topic} has unreadable QoS metadata") from None
     return Topic(channel.topic, sch.name, tuple(qos), channel.metadata.get("topic_type_hash", ""))
