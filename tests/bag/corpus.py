@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import random
 import shutil
+import struct
 import zlib
 from collections import Counter
 from collections.abc import Callable
@@ -39,32 +40,61 @@ class Variant:
 
 
 # ---------------------------------------------------------------------------- base bags
+class _Cdr:
+    """Little-endian CDR with the alignment rules of ROS 2 (deterministic bytes, unlike
+    rclpy's serialize_message, whose buffer can end in uninitialised bytes)."""
+
+    def __init__(self) -> None:
+        self.body = bytearray()
+
+    def _align(self, n: int) -> None:
+        self.body += bytes(-len(self.body) % n)
+
+    def u32(self, *values: int) -> _Cdr:
+        for v in values:
+            self._align(4)
+            self.body += struct.pack("<I", v)
+        return self
+
+    def f64(self, *values: float) -> _Cdr:
+        for v in values:
+            self._align(8)
+            self.body += struct.pack("<d", v)
+        return self
+
+    def string(self, text: str) -> _Cdr:
+        data = text.encode() + b"\x00"
+        self.u32(len(data))
+        self.body += data
+        return self
+
+    def header(self, t_ns: int, frame: str = "") -> _Cdr:
+        return self.u32(*divmod(t_ns, 10**9)).string(frame)
+
+    def f64_seq(self, values: list[float]) -> _Cdr:
+        return self.u32(len(values)).f64(*values)
+
+    def bytes(self) -> bytes:
+        return b"\x00\x01\x00\x00" + bytes(self.body)
+
+
 def _messages(jitter: dict[int, int] | None = None) -> list[tuple[str, int, bytes]]:
     """(topic, log time, CDR) of a 4 s rig run: 100 Hz angle and joints, 10 Hz commands.
 
     Every message's bytes are unique (values carry the index), so a delivered message can be
     traced to the chunk it came from. ``jitter``: message number -> log-time shift (ns).
     """
-    from geometry_msgs.msg import Vector3Stamped
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
     out = []
     for i in range(int(DURATION_S * 100)):
         t_ns = T0_NS + i * 10_000_000
-        stamp_sec, stamp_nsec = divmod(t_ns, 10**9)
-        inc = Vector3Stamped()
-        inc.header.stamp.sec, inc.header.stamp.nanosec = stamp_sec, stamp_nsec
-        inc.vector.x, inc.vector.y = 0.02 * (1 + i % 37) / 37, -0.01 * (i % 11) / 11
-        joints = JointState(name=["unit_x", "unit_y"], position=[1e-5 * i, -2e-5 * i])
-        joints.velocity, joints.effort = [0.0, 0.0], [0.0, 0.0]
-        joints.header.stamp.sec, joints.header.stamp.nanosec = stamp_sec, stamp_nsec
-        out.append(("/rig/inclination", t_ns, serialize_message(inc)))
-        out.append(("/rig/joint_states", t_ns + 2_000_000, serialize_message(joints)))
+        theta = (0.02 * (1 + i % 37) / 37, -0.01 * (i % 11) / 11, 0.0)
+        out.append(("/rig/inclination", t_ns, _Cdr().header(t_ns, "payload").f64(*theta).bytes()))
+        joints = _Cdr().header(t_ns).u32(2).string("unit_x").string("unit_y")
+        joints.f64_seq([1e-5 * i, -2e-5 * i]).f64_seq([0.0, 0.0]).f64_seq([0.0, 0.0])
+        out.append(("/rig/joint_states", t_ns + 2_000_000, joints.bytes()))
         if i % 10 == 0:
-            cmd = Float64MultiArray(data=[1e-5 * i + 1e-4, -2e-5 * i])
-            out.append(("/rig/position_commands", t_ns + 5_000_000, serialize_message(cmd)))
+            cmd = _Cdr().u32(0, 0).f64_seq([1e-5 * i + 1e-4, -2e-5 * i])  # no dims, offset 0
+            out.append(("/rig/position_commands", t_ns + 5_000_000, cmd.bytes()))
     for n, shift in (jitter or {}).items():
         topic, t_ns, data = out[n]
         out[n] = (topic, t_ns + shift, data)

@@ -91,3 +91,24 @@ def poll_until(executor: Any, recorder: Any, count: int) -> bool:
         return len(recorder.recorded_topics) == count
 
     return spin_until(executor, done)
+
+
+class _Publisher:
+    def __init__(self, sink: list[bytes]) -> None:
+        self.sink = sink
+
+    def publish(self, data: bytes) -> None:
+        self.sink.append(bytes(data))
+
+    def get_subscription_count(self) -> int:
+        return 1
+
+
+class CaptureNode:
+    """What Player needs of a node; keeps every published payload."""
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    def create_publisher(self, *_args: Any) -> _Publisher:
+        return _Publisher(self.sent)

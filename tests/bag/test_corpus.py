@@ -30,6 +30,7 @@ from leveling_controller.bag.reader import BagReader
 from leveling_controller.evaluation import replay_cli
 
 from .corpus import REPORT, Variant, intact_messages, make_variants
+from .helpers import CaptureNode
 
 pytestmark = pytest.mark.slow  # about a thousand tool runs
 
@@ -102,27 +103,6 @@ def as_tool(name: str, body: Callable[[], int]) -> Callable[[], int]:
             return 1
 
     return command
-
-
-class _Publisher:
-    def __init__(self, sink: list[bytes]) -> None:
-        self.sink = sink
-
-    def publish(self, data: bytes) -> None:
-        self.sink.append(bytes(data))
-
-    def get_subscription_count(self) -> int:
-        return 1
-
-
-class CaptureNode:
-    """What Player needs of a node; keeps every published payload."""
-
-    def __init__(self) -> None:
-        self.sent: list[bytes] = []
-
-    def create_publisher(self, *_args: Any) -> _Publisher:
-        return _Publisher(self.sent)
 
 
 def rosbags_messages(path: Path) -> Counter[tuple[int, bytes]]:

@@ -1,0 +1,207 @@
+"""Damage handling, case by case: CRC-checked reading, bag-info, refusing or skipping in
+bag-play, recovery past damage, long log-time gaps, and the order of the fast reader."""
+
+from __future__ import annotations
+
+import heapq
+import shutil
+import signal
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from mcap.reader import SeekingReader
+
+from leveling_controller.bag import info, play, recover
+from leveling_controller.bag.errors import BagError
+from leveling_controller.bag.play import Player, survey
+from leveling_controller.bag.reader import BagReader, Damage
+from leveling_controller.bag.topic import Topic
+from leveling_controller.bag.writer import BagWriter
+
+from .corpus import intact_messages, layout, write_base
+from .helpers import CaptureNode
+
+
+def _flip(path: Path, offset: int) -> None:
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0x5A
+    path.write_bytes(bytes(data))
+
+
+@pytest.fixture(params=["zstd", ""], ids=["zstd", "uncompressed"])
+def damaged(request: pytest.FixtureRequest, tmp_path: Path) -> tuple[Path, int, int]:
+    """A bag whose chunk 6 fails its CRC: (bag, the chunk's byte offset, chunks in all)."""
+    bag = write_base(tmp_path / "bag", request.param)
+    mcap = bag / "bag_0.mcap"
+    chunks = layout(mcap.read_bytes()).chunks
+    start, data_start, end = chunks[5]
+    _flip(mcap, (data_start + end) // 2)
+    return bag, start, len(chunks)
+
+
+def test_reader_refuses_a_failing_chunk_naming_file_chunk_and_offset(
+    damaged: tuple[Path, int, int],
+) -> None:
+    bag, offset, chunks = damaged
+    with BagReader(bag) as reader, pytest.raises(BagError) as exc:
+        list(reader.messages())
+    text = str(exc.value)
+    assert f"bag_0.mcap: chunk 6 of {chunks} (byte {offset})" in text
+    assert f"run `bag-recover {bag}`" in text
+
+
+def test_skipping_damage_delivers_exactly_the_intact_chunks(damaged: tuple[Path, int, int]) -> None:
+    bag, offset, _ = damaged
+    before = intact_messages(bag)
+    skipped: list[Damage] = []
+    with BagReader(bag, on_damage=skipped.append) as reader:
+        got = Counter((m.log_time_ns, m.data) for m in reader.messages())
+        total = reader.message_count
+    assert got == before
+    assert [d.offset for d in skipped] == [offset]
+    # What the chunk held, by its message indexes, is what is missing.
+    assert sum(skipped[0].messages.values()) == total - got.total() > 0
+
+
+def test_bag_info_reports_damage_not_a_healthy_count(
+    damaged: tuple[Path, int, int], capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag, offset, chunks = damaged
+    assert info.main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "in 1 damaged chunks: unreadable" in out
+    assert f"Damage:            {bag}/bag_0.mcap: chunk 6 of {chunks} (byte {offset})" in out
+    assert f"bag-recover {bag}" in out
+
+
+def test_bag_play_refuses_a_damaged_bag_in_one_line(
+    damaged: tuple[Path, int, int], capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag, _, _ = damaged
+    assert play.main([str(bag), "--rate", "1000"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("bag-play: error: ")
+    assert "fails its CRC" in err and "bag-recover" in err and "--skip-damaged" in err
+
+
+def test_player_skipping_damage_publishes_every_intact_message(
+    damaged: tuple[Path, int, int],
+) -> None:
+    bag, _, _ = damaged
+    payloads = Counter(data for (_, data), n in intact_messages(bag).items() for _ in range(n))
+    node = CaptureNode()
+    with BagReader(bag, on_damage=lambda _d: None) as reader:
+        Player(node, reader, rate=1e9).play()
+    assert Counter(node.sent) == payloads
+
+
+@pytest.mark.parametrize("compression", ["zstd", ""])
+def test_recover_keeps_every_intact_chunk_of_a_cut_off_file_with_an_earlier_bad_chunk(
+    tmp_path: Path, compression: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = write_base(tmp_path / "bag", compression)
+    mcap = bag / "bag_0.mcap"
+    lay = layout(mcap.read_bytes())
+    _flip(mcap, lay.chunks[6][1] + 3)  # chunk 7 of ~40
+    mcap.write_bytes(mcap.read_bytes()[: lay.chunks[-5][0] + 20])  # cut inside a late chunk
+    (bag / "metadata.yaml").unlink()
+    readable = intact_messages(bag)
+    assert recover.main([str(bag)]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert f"kept {readable.total()} messages" in line
+    assert "lost 1 damaged chunks holding at least" in line and "cut off" in line
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        assert Counter((t, bytes(raw)) for _, t, raw in reader.messages()) == readable
+    assert (bag / "bag_0.mcap.damaged").is_file()
+
+
+def test_recover_repairs_a_damaged_summary_losing_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = write_base(tmp_path / "bag", "zstd")
+    mcap = bag / "bag_0.mcap"
+    lay = layout(mcap.read_bytes())
+    _flip(mcap, lay.summary_start + 40)
+    with pytest.raises(BagError, match="damaged summary"):
+        BagReader(bag).open()
+    assert recover.main([str(bag)]) == 0
+    assert "kept 840 messages" in capsys.readouterr().out
+    with BagReader(bag) as reader:
+        assert reader.message_count == 840 and not reader.check()
+    assert recover.main([str(bag)]) == 0  # now intact: left alone
+    assert "intact, 840 messages" in capsys.readouterr().out
+
+
+def test_play_skips_a_gap_above_max_gap_and_reports_it(tmp_path: Path) -> None:
+    t0, hour = 1_700_000_000 * 10**9, 3600 * 10**9
+    with BagWriter(tmp_path / "gap") as writer:
+        writer.add_topic(Topic("/t", "std_msgs/msg/String"))
+        for i in range(10):
+            writer.write("/t", b"\x00\x01\x00\x00\x01\x00\x00\x00\x00", t0 + i * 10**7, 0)
+        writer.write("/t", b"\x00\x01\x00\x00\x01\x00\x00\x00\x00", t0 + 5 * hour, 0)
+    node = CaptureNode()
+    with BagReader(tmp_path / "gap") as reader:
+        count, gaps = survey(reader, None, reader.start_ns, 60e9)
+        assert count == 11 and gaps == [(t0 + 5 * hour, 5 * hour - 9 * 10**7)]
+
+        def hang(_signum: int, _frame: object) -> None:
+            raise TimeoutError("playback waited for the gap")
+
+        old = signal.signal(signal.SIGALRM, hang)
+        signal.alarm(20)  # a bound on a hang (the gap is 5 h), not a timing assertion
+        try:
+            Player(node, reader, rate=1.0, max_gap_s=60.0).play()
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, old)
+    assert len(node.sent) == 11
+
+
+def _mcap_order(path: Path, topics: list[str] | None) -> list[tuple[int, bytes]]:
+    with path.open("rb") as stream:
+        return [
+            (m.log_time, m.data)
+            for _, _, m in SeekingReader(stream).iter_messages(topics=topics, log_time_order=True)
+        ]
+
+
+@pytest.mark.parametrize("jitter", [{}, {700: -1_500_000_000}, {10: 30 * 10**9}])
+@pytest.mark.parametrize("topics", [None, ["/rig/inclination", "/rig/joint_states"]])
+def test_reader_order_is_the_mcap_readers_log_time_order(
+    tmp_path: Path, jitter: dict[int, int], topics: list[str] | None
+) -> None:
+    # jitter moves one message 1.5 s back (its chunk overlaps others) or 30 s ahead.
+    bag = write_base(tmp_path / "bag", "zstd", jitter)
+    with BagReader(bag) as reader:
+        got = [(m.log_time_ns, m.data) for m in reader.messages(topics)]
+    assert got == _mcap_order(bag / "bag_0.mcap", topics)
+
+
+def test_reader_merges_split_files_in_log_time_order(tmp_path: Path) -> None:
+    source = write_base(tmp_path / "one", "")
+    with BagReader(source) as reader:
+        everything = list(reader.messages())
+    with BagWriter(tmp_path / "split", max_bag_size=20_000, chunk_interval_s=0.1) as writer:
+        for topic in reader.topics.values():
+            writer.add_topic(topic)
+        for m in everything[::-1][:300][::-1] + everything[:-300]:  # files overlap in time
+            writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    files = sorted((tmp_path / "split").glob("*.mcap"))
+    assert len(files) > 2
+    expected = list(heapq.merge(*(_mcap_order(f, None) for f in files), key=lambda m: m[0]))
+    with BagReader(tmp_path / "split") as reader:
+        assert [(m.log_time_ns, m.data) for m in reader.messages()] == expected
+
+
+def test_recover_refuses_nothing_it_can_read(tmp_path: Path) -> None:
+    """The leading magic and the header are damage too, not a reason to give up."""
+    bag = write_base(tmp_path / "bag", "zstd")
+    shutil.copy(bag / "bag_0.mcap", tmp_path / "head.mcap")
+    data = bytearray((tmp_path / "head.mcap").read_bytes())
+    data[0:30] = bytes(30)
+    (tmp_path / "head.mcap").write_bytes(bytes(data))
+    result = recover.recover(tmp_path / "head.mcap")
+    assert result[0].rebuilt and result[0].message_count == 840
