@@ -9,6 +9,10 @@ Run: ``.venv/bin/python -m tests.benchmarks.bench_bag``. Prints one figure a lin
 - Writer: the in-process write path alone (what the recorder costs besides DDS and rclpy).
 - Replay: ``Player`` publishing a 100k-message bag as fast as it can (reading, scheduling
   and publishing), and its timing error at rate 1 on a 100 Hz stream.
+- Reading for training: ``BagReader.messages`` of the angle and joint-state topics of
+  bags/manual_session (CRC-checked, only the chunks holding them, no global heap) against
+  the previous path measured in the same run: mcap's SeekingReader.iter_messages in log-time
+  order (its global heap over every message), which BagReader used before.
 """
 
 from __future__ import annotations
@@ -183,8 +187,58 @@ def replay(workdir: Path) -> tuple[float, float, float]:
     return read_rate, play_rate, error
 
 
+SESSION = Path(__file__).resolve().parents[2] / "bags" / "manual_session"
+TRAINING_TOPICS = ["/rig/inclination", "/rig/joint_states"]
+
+
+def _previous_reader(bag: Path, topics: list[str]) -> int:
+    """The baseline: BagReader.messages before CRC checks and chunk selection, as it was."""
+    from mcap.reader import SeekingReader
+
+    from leveling_controller.bag.reader import BagMessage, BagReader
+
+    with BagReader(bag) as reader:
+        files, names = reader.files, reader.topics
+    count = 0
+    for path in files:
+        with path.open("rb") as stream:
+            for _, channel, m in SeekingReader(stream).iter_messages(
+                topics=topics, log_time_order=True
+            ):
+                BagMessage(channel.topic, names[channel.topic].type, m.log_time, m.publish_time,
+                           m.data)  # fmt: skip
+                count += 1
+    return count
+
+
+def _reader(bag: Path, topics: list[str]) -> int:
+    from leveling_controller.bag.reader import BagReader
+
+    with BagReader(bag) as reader:
+        return sum(1 for _ in reader.messages(topics))
+
+
+def training_read(repeats: int = 3) -> tuple[int, float, float]:
+    """(messages, previous msg/s, BagReader msg/s): best of ``repeats``, interleaved."""
+    best = {_previous_reader: 0.0, _reader: 0.0}
+    count = 0
+    for _ in range(repeats):
+        for read in best:
+            start = time.perf_counter()
+            count = read(SESSION, TRAINING_TOPICS)
+            best[read] = max(best[read], count / (time.perf_counter() - start))
+    return count, best[_previous_reader], best[_reader]
+
+
 def main() -> None:
     """Run every figure and print it."""
+    if SESSION.is_dir():
+        count, before, after = training_read()
+        print(
+            f"read    {after:,.0f} msg/s BagReader.messages(angle, joints) of {SESSION.name} "
+            f"({count} messages) vs {before:,.0f} msg/s previous path (mcap log-time heap): "
+            f"{after / before:.1f}x"
+        )
     with tempfile.TemporaryDirectory(prefix="bench_bag_") as tmp:
         workdir = Path(tmp)
         print(f"writer  {writer_rate(workdir):,.0f} msg/s through BagWriter.write (zstd)")
