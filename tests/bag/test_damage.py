@@ -4,7 +4,6 @@ bag-play, recovery past damage, long log-time gaps, and the order of the fast re
 from __future__ import annotations
 
 import heapq
-import shutil
 import signal
 from collections import Counter
 from pathlib import Path
@@ -199,9 +198,14 @@ def test_reader_merges_split_files_in_log_time_order(tmp_path: Path) -> None:
 def test_recover_refuses_nothing_it_can_read(tmp_path: Path) -> None:
     """The leading magic and the header are damage too, not a reason to give up."""
     bag = write_base(tmp_path / "bag", "zstd")
-    shutil.copy(bag / "bag_0.mcap", tmp_path / "head.mcap")
-    data = bytearray((tmp_path / "head.mcap").read_bytes())
+    data = bytearray((bag / "bag_0.mcap").read_bytes())
+    profile = data.index(b"ros2")
+    data[profile + 1] ^= 0x40  # "rOs2": a damaged profile, not another kind of file
+    (tmp_path / "profile.mcap").write_bytes(bytes(data))
     data[0:30] = bytes(30)
     (tmp_path / "head.mcap").write_bytes(bytes(data))
-    result = recover.recover(tmp_path / "head.mcap")
-    assert result[0].rebuilt and result[0].message_count == 840
+    for name in ("profile.mcap", "head.mcap"):
+        with pytest.raises(BagError):
+            BagReader(tmp_path / name).open()
+        result = recover.recover(tmp_path / name)
+        assert result[0].rebuilt and result[0].message_count == 840

@@ -85,9 +85,19 @@ def _scan_file(path: Path) -> ScanResult:
         raise BagError(f"cannot read {path}: {exc.strerror}") from None
     if not magic and found.header_profile is None and not found.data:
         raise BagError(f"{path} is not an MCAP file (no magic, no readable record)")
-    if found.header_profile is not None and found.header_profile != PROFILE:
+    if _foreign(found.header_profile):
         raise BagError(f"{path} has MCAP profile {found.header_profile!r}, expected {PROFILE!r}")
     return found
+
+
+def _foreign(profile: str | None) -> bool:
+    """Whether a header's profile says another kind of file; one byte off ``ros2`` is
+    damage to our header, except for the well-known ``ros1``."""
+    if profile is None or profile == PROFILE:
+        return False
+    if profile == "ros1" or len(profile) != len(PROFILE):
+        return True
+    return sum(a != b for a, b in zip(profile, PROFILE, strict=True)) != 1
 
 
 def rebuild(path: Path, out: Path) -> Recovered:
