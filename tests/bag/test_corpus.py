@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import re
 import shutil
 import signal
+import subprocess
 import sys
 import traceback
 from collections import Counter
@@ -225,3 +227,30 @@ def test_every_tool_on_every_variant(tmp_path: Path) -> None:
         "found intact by the independent scan"
     )
     assert not tally.failures, "\n".join(tally.failures[:30])
+
+
+@pytest.mark.parametrize(
+    "kind", ["chunk_flip", "cut_after_bad_chunk", "summary_flip", "compression", "not_mcap"]
+)
+def test_installed_commands_exit_cleanly(tmp_path: Path, kind: str) -> None:
+    """As processes: exit code 0 or 1 and no traceback (what in-process runs cannot see)."""
+    variant = next(v for v in make_variants(tmp_path / "corpus") if v.kind == kind)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="OFF")
+    bin_dir = Path(sys.executable).parent
+    for argv in (
+        ["bag-info"],
+        ["bag-play", "--rate", "1000000", "--wait-for-subscribers", "0"],
+        ["leveling-replay"],
+        ["bag-recover"],
+    ):
+        done = subprocess.run(
+            [str(bin_dir / argv[0]), str(variant.path), *argv[1:]],
+            capture_output=True,
+            text=True,
+            timeout=BOUND_S * 2,
+            env=env,
+        )
+        assert done.returncode in (0, 1), (argv, done.stderr)
+        assert "Traceback" not in done.stderr, (argv, done.stderr)
+        if done.returncode:
+            assert done.stderr.count("\n") == 1 and ": error: " in done.stderr, done.stderr

@@ -69,7 +69,8 @@ def test_bag_info_reports_damage_not_a_healthy_count(
     bag, offset, chunks = damaged
     assert info.main([str(bag)]) == 0
     out = capsys.readouterr().out
-    assert "in 1 damaged chunks: unreadable" in out
+    held = 840 - intact_messages(bag).total()
+    assert f"(unreadable: 1 damaged chunk ({held} messages))" in out
     assert f"Damage:            {bag}/bag_0.mcap: chunk 6 of {chunks} (byte {offset})" in out
     assert f"bag-recover {bag}" in out
 
@@ -109,7 +110,7 @@ def test_recover_keeps_every_intact_chunk_of_a_cut_off_file_with_an_earlier_bad_
     assert recover.main([str(bag)]) == 0
     line = capsys.readouterr().out.splitlines()[0]
     assert f"kept {readable.total()} messages" in line
-    assert "lost 1 damaged chunks holding at least" in line and "cut off" in line
+    assert "lost 1 damaged chunk holding at least" in line and "cut off" in line
     from rosbags.highlevel import AnyReader
 
     with AnyReader([bag]) as reader:

@@ -9,7 +9,7 @@ from datetime import datetime
 from pathlib import Path
 
 from .cli import run_cli
-from .reader import BagReader, Damage
+from .reader import BagReader, Damage, damage_summary
 
 
 def _time(ns: int) -> str:
@@ -30,9 +30,7 @@ def describe(bag: BagReader, damage: Sequence[Damage] = ()) -> str:
     """The ``ros2 bag info``-style text of an open bag, with the damage `BagReader.check`
     found (which chunks, what they held) in place of a healthy count."""
     duration_s = bag.duration_ns / 1e9
-    held = sum(sum(d.messages.values()) for d in damage)
-    chunks = sum(1 for d in damage if d.chunk)
-    unreadable = f" ({held} of them in {chunks} damaged chunks: unreadable)" if chunks else ""
+    unreadable = f" (unreadable: {damage_summary(damage)})" if damage else ""
     lines = [
         f"Files:             {', '.join(p.name for p in bag.files)}",
         f"Bag size:          {_size(bag.size_bytes)}",

@@ -19,7 +19,7 @@ from typing import Any
 from . import schema
 from .cli import run_cli, without_ros_args
 from .errors import BagError
-from .reader import BagReader, Damage
+from .reader import BagReader, Damage, damage_summary
 from .topic import Topic, keep_last_qos
 
 _SLICE_S = 0.05  # longest uninterrupted sleep: how quickly a stop request is noticed
@@ -278,9 +278,8 @@ def _survey(bag: BagReader, args: argparse.Namespace, skipped: list[Damage]) -> 
     except BagError as exc:
         raise BagError(f"{exc} (or play its intact chunks with --skip-damaged)") from None
     if skipped:
-        held = sum(sum(d.messages.values()) for d in skipped)
         print(
-            f"bag-play: skipping {len(skipped)} damaged chunks ({held} messages): "
+            f"bag-play: skipping {damage_summary(skipped)}: "
             f"{'; '.join(str(d) for d in skipped[:2])}{'; ...' if len(skipped) > 2 else ''}",
             file=sys.stderr,
         )

@@ -20,7 +20,7 @@ import heapq
 import mmap
 import struct
 import zlib
-from collections.abc import Callable, Collection, Iterator
+from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import ExitStack
 from operator import itemgetter
 from pathlib import Path
@@ -193,6 +193,13 @@ class Damage(NamedTuple):
         )
         held = f", held {sum(self.messages.values())} messages" if self.messages else ""
         return f"{self.path}: {where} {self.why}{held}"
+
+
+def damage_summary(damages: Sequence[Damage]) -> str:
+    """``2 damaged chunks (44 messages)``: how much a list of damage amounts to."""
+    chunks = sum(1 for d in damages if d.chunk)
+    held = sum(sum(d.messages.values()) for d in damages)
+    return f"{chunks} damaged chunk{'' if chunks == 1 else 's'} ({held} messages)"
 
 
 class _File(NamedTuple):

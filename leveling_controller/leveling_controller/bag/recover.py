@@ -60,7 +60,8 @@ class Recovered:
             lost = sum(self.lost.values())
             held = f" holding at least {lost} messages{_per_topic(self.lost)}" if lost else ""
             text += (
-                f"; lost {self.chunks_lost} damaged chunks{held}, "
+                f"; lost {self.chunks_lost} damaged chunk{'' if self.chunks_lost == 1 else 's'}"
+                f"{held}, "
                 f"{self.bytes_lost} bytes unreadable ({'; '.join(self.damage[:3])}"
                 f"{'; ...' if len(self.damage) > 3 else ''})"
             )

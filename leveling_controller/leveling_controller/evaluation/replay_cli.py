@@ -23,7 +23,7 @@ import numpy as np
 
 from leveling_controller.bag.cli import run_cli
 from leveling_controller.bag.errors import BagError
-from leveling_controller.bag.reader import Damage
+from leveling_controller.bag.reader import Damage, damage_summary
 from leveling_controller.evaluation.replay import (
     ReplayError,
     ReplayOptions,
@@ -151,8 +151,7 @@ def _replay(args: argparse.Namespace) -> int:
     except BagError as exc:
         raise BagError(f"{exc} (or replay its intact chunks with --skip-damaged)") from None
     if skipped:
-        held = sum(sum(d.messages.values()) for d in skipped)
-        print(f"{PROG}: skipped {len(skipped)} damaged chunks ({held} messages): {skipped[0]}")
+        print(f"{PROG}: skipped {damage_summary(skipped)}: {skipped[0]}")
     result = replay_events(events, model, options)
     print(f"{args.bag}: {args.network} from {model_source(args.model)}")
     for line in result.summary.lines():
