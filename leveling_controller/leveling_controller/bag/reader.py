@@ -390,9 +390,8 @@ class BagReader:
         wanted = None if topics is None else set(topics)
         streams = [self._iter_file(f, wanted, start_ns, stop_ns) for f in self._files]
         if len(streams) == 1:
-            yield from streams[0]
-        else:
-            yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
+            return streams[0]
+        return heapq.merge(*streams, key=lambda m: m.log_time_ns)
 
     def _iter_file(
         self, file: _File, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
