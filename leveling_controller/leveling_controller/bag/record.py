@@ -338,9 +338,11 @@ def _record_with(node: Any, writer: BagWriter, args: argparse.Namespace) -> None
     except KeyboardInterrupt:
         pass
     finally:
+        # A write error (a full disk) ends the spin as a BagError; close() then closes the
+        # file as it is and raises the one line that names the file, the cause and the fix.
         recorder.destroy()
-        writer.close()
         executor.shutdown()
+        writer.close()
     if show:
         print(file=sys.stderr)
 
