@@ -5,11 +5,14 @@ use it. rclpy is imported only where a function needs it (recording, playing, de
 Recovery is the `recover` module (`bag-recover`).
 
     from leveling_controller.bag import BagReader, BagWriter, Recorder, Player, BagError
+
+Every chunk read is CRC-checked; damage is a `BagError` or, with
+``BagReader(path, on_damage=...)``, a `Damage` report per skipped chunk.
 """
 
 from .errors import BagError
 from .play import Player
-from .reader import BagMessage, BagReader
+from .reader import BagMessage, BagReader, Damage
 from .record import Recorder
 from .topic import Topic
 from .writer import BagWriter, McapFile
@@ -19,6 +22,7 @@ __all__ = [
     "BagMessage",
     "BagReader",
     "BagWriter",
+    "Damage",
     "McapFile",
     "Player",
     "Recorder",

@@ -22,15 +22,8 @@ from typing import Any
 
 from mcap.records import Channel, Schema
 
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
-    0x01,
-    0x02,
-    0x03,
-    0x04,
-    0x05,
-    0x06,
-)
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_DATA_END = 0x07, 0x08, 0x0F
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = range(0x01, 0x07)
+OP_MESSAGE_INDEX, OP_DATA_END = 0x07, 0x0F
 KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 _RECORD = struct.Struct("<BQ")
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log time, publish time
@@ -175,7 +168,8 @@ class ScanResult:
     header_profile: str | None = None
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
-    # In file order: ("chunk", messages) for an intact chunk, ("message", message) outside one.
+    # In file order: (OP_CHUNK, its messages) for an intact chunk, (OP_MESSAGE, [message])
+    # for a message outside chunks; a message is (log ns, publish ns, channel id, data).
     data: list[tuple[int, list[tuple[int, int, int, bytes]]]] = field(default_factory=list)
     compression: str | None = None  # of the first intact chunk
     chunks_kept: int = 0
