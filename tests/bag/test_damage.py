@@ -210,3 +210,21 @@ def test_recover_refuses_nothing_it_can_read(tmp_path: Path) -> None:
             BagReader(tmp_path / name).open()
         result = recover.recover(tmp_path / name)
         assert result[0].rebuilt and result[0].message_count == 840
+
+
+def test_reader_reads_an_unchunked_file(tmp_path: Path) -> None:
+    """Messages outside chunks (an unchunked writer) are read in log-time order too."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "flat.mcap"
+    cdr = b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00"
+    with path.open("wb") as stream:
+        writer = Writer(stream, use_chunking=False)
+        writer.start(profile="ros2")
+        sid = writer.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+        cid = writer.register_channel("/t", "cdr", sid)
+        for t_ns in (30, 10, 20):
+            writer.add_message(cid, t_ns, cdr, t_ns)
+        writer.finish()
+    with BagReader(path) as reader:
+        assert [m.log_time_ns for m in reader.messages(["/t"])] == [10, 20, 30]

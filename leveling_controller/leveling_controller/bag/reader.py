@@ -37,11 +37,13 @@ from .metadata import FILE_NAME
 from .scan import (
     OP_DATA_END,
     OP_FOOTER,
+    OP_MESSAGE,
     ChunkDamage,
     chunk_head,
     chunk_messages,
     chunk_records,
     message_index_count,
+    scan,
 )
 from .topic import Topic
 from .writer import MAGIC, PROFILE
@@ -208,6 +210,7 @@ class _File(NamedTuple):
     topics: dict[int, Topic]
     chunks: list[ChunkIndex]  # by file offset
     data_end: int  # offset of the DataEnd record (0: none found)
+    unchunked: bool  # messages outside chunks, no chunk index (an unchunked writer)
 
 
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
@@ -328,7 +331,8 @@ class BagReader:
         summary_start = _FOOTER.unpack_from(buf, footer_at)[2]
         data_end = summary_start - 13 if summary_start >= 13 + len(MAGIC) else 0
         chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-        self._files.append(_File(path, buf, topics, chunks, data_end))
+        unchunked = not chunks and stats.message_count > 0
+        self._files.append(_File(path, buf, topics, chunks, data_end, unchunked))
 
     def close(self) -> None:
         """Close all files."""
@@ -411,8 +415,13 @@ class BagReader:
         ]
         lo = -1 if start_ns is None else start_ns
         hi = 1 << 64 if stop_ns is None else stop_ns
-        for group in _clusters(chunks):
-            rows = [r for c in group for r in self._chunk_rows(file, c, ids)]
+        groups = (
+            [r for c in group for r in self._chunk_rows(file, c, ids)]
+            for group in _clusters(chunks)
+        )
+        if file.unchunked:  # messages are records of their own (no CRC of their own either)
+            groups = iter([[r for r in _loose_messages(file.buf) if ids is None or r[2] in ids]])
+        for rows in groups:
             rows.sort(key=_LOG_TIME)  # stable: ties stay in file order
             for log_ns, pub_ns, cid, data in rows:
                 if lo <= log_ns < hi and cid in names:
@@ -487,6 +496,11 @@ class BagReader:
 
 
 _LOG_TIME = itemgetter(0)
+
+
+def _loose_messages(buf: Any) -> list[tuple[int, int, int, bytes]]:
+    """The messages outside chunks of a file, in file order."""
+    return [row for op, rows in scan(buf).data if op == OP_MESSAGE for row in rows]
 
 
 def _data_section_damage(file: _File) -> str | None:
