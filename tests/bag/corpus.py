@@ -108,8 +108,10 @@ TYPES = {
 }
 
 
-def write_base(path: Path, compression: str, jitter: dict[int, int] | None = None) -> Path:
-    """A bag directory at ``path`` in chunks of 0.1 s (about 40 chunks)."""
+def write_base(
+    path: Path, compression: str, jitter: dict[int, int] | None = None, max_bag_size: int = 0
+) -> Path:
+    """A bag directory at ``path`` in chunks of 0.1 s (about 40 chunks), split when asked."""
     from rclpy.qos import QoSProfile
 
     from leveling_controller.bag import schema
@@ -117,7 +119,9 @@ def write_base(path: Path, compression: str, jitter: dict[int, int] | None = Non
     from leveling_controller.bag.writer import BagWriter
 
     reliable = schema.qos_dict(QoSProfile(depth=10))
-    with BagWriter(path, compression=compression, chunk_interval_s=0.1) as writer:
+    with BagWriter(
+        path, compression=compression, chunk_interval_s=0.1, max_bag_size=max_bag_size
+    ) as writer:
         for topic, type_name in TYPES.items():
             writer.add_topic(Topic(topic, type_name, (reliable,), schema.type_hash(type_name)))
         for topic, t_ns, data in _messages(jitter):
@@ -366,6 +370,17 @@ def make_variants(root: Path, seed: int = 10) -> list[Variant]:
         _flip(data, rng, *rng.choice(lay.chunks)[1:])
         make.file(f"lbag_chunk_flip_{i}", "chunk_flip", data)
         make.file(f"lbag_truncated_{i}", "truncated", original[: rng.randrange(9, lay.size)])
+    # A bag split in three files: the last cut off (a kill), a chunk of the first damaged.
+    for name in ("split_cut", "split_flip"):
+        base = write_base(root / name, "zstd", max_bag_size=25_000)
+        files = sorted(base.glob("*.mcap"))
+        data = bytearray(files[0 if name == "split_flip" else -1].read_bytes())
+        if name == "split_cut":
+            del data[rng.randrange(9, len(data)) :]
+        else:
+            _flip(data, rng, *rng.choice(layout(bytes(data)).chunks)[1:])
+        files[0 if name == "split_flip" else -1].write_bytes(bytes(data))
+        make.variants.append(Variant(name, base, "split"))
     # Bad timestamps: 4.9 h ahead, 4.9 h back, a chunk that overlaps its neighbours in time.
     for name, jitter in (
         ("ahead", {500: _HOURS_4_9_NS}),

@@ -116,7 +116,8 @@ def rosbags_messages(path: Path) -> Counter[tuple[int, bytes]]:
 
 @dataclass
 class Tally:
-    runs: int = 0
+    checks: int = 0
+    tools: set[str] = field(default_factory=set)
     clean_errors: int = 0
     recoveries: int = 0
     recovered: int = 0
@@ -124,7 +125,8 @@ class Tally:
     failures: list[str] = field(default_factory=list)
 
     def check(self, variant: Variant, tool: str, r: Run, ok: bool = True, why: str = "") -> Run:
-        self.runs += 1
+        self.checks += 1
+        self.tools.add(tool.split(":")[0])
         self.clean_errors += r.clean_error
         if r.crash:
             self.failures.append(f"{variant.name} / {tool}: {r.crash.strip().splitlines()[-1]}")
@@ -171,7 +173,7 @@ def _tools(variant: Variant, intact: Counter[tuple[int, bytes]], tally: Tally, w
     fast = ["--rate", "1000000", "--wait-for-subscribers", "0"]
     r = tally.check(variant, "bag-play", run(lambda: play.main([path, *fast])))
     if variant.kind == "timestamps" and variant.name != "timestamp_overlap":
-        tally.check(variant, "bag-play gap", r, "log-time gaps above" in r.err, "gap not reported")
+        tally.check(variant, "bag-play: gap", r, "log-time gaps above" in r.err, "gap not reported")
     tally.check(
         variant, "bag-play --skip-damaged", run(lambda: play.main([path, *fast, "--skip-damaged"]))
     )
@@ -203,7 +205,7 @@ def _tools(variant: Variant, intact: Counter[tuple[int, bytes]], tally: Tally, w
         tally.check(variant, "bag-recover", r, not lost, f"rosbags misses {lost.total()} intact")
         tally.check(variant, "bag-recover", r, not extra, f"{extra.total()} not from intact chunks")
         with BagReader(copy) as bag:
-            tally.check(variant, "bag-recover result", Run(rc=0), not bag.check(), "damaged")
+            tally.check(variant, "bag-recover: result", Run(rc=0), not bag.check(), "damaged")
     else:
         tally.check(variant, "bag-recover", r, True)
         if r.clean_error and intact.total():
@@ -218,9 +220,9 @@ def test_every_tool_on_every_variant(tmp_path: Path) -> None:
         work = tmp_path / "work" / variant.name
         work.mkdir(parents=True)
         _tools(variant, intact_messages(variant.path), tally, work)
-    tools = 9
     REPORT.append(
-        f"bag corruption corpus: {len(variants)} variants x {tools} tools = {tally.runs} checks; "
+        f"bag corruption corpus: {len(variants)} variants, {len(tally.tools)} tools "
+        f"({', '.join(sorted(tally.tools))}), {tally.checks} checks; "
         f"{tally.clean_errors} clean one-line errors; {len(tally.failures)} failures "
         f"(tracebacks, hangs, damaged deliveries, losses); {tally.recoveries} recoveries, "
         f"{tally.recovered} messages read back by rosbags against {tally.independent} "

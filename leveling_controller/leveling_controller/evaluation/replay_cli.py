@@ -151,7 +151,7 @@ def _replay(args: argparse.Namespace) -> int:
     except BagError as exc:
         raise BagError(f"{exc} (or replay its intact chunks with --skip-damaged)") from None
     if skipped:
-        print(f"{PROG}: skipped {damage_summary(skipped)}: {skipped[0]}")
+        print(f"{PROG}: skipped {damage_summary(skipped)}: {skipped[0]}", file=sys.stderr)
     result = replay_events(events, model, options)
     print(f"{args.bag}: {args.network} from {model_source(args.model)}")
     for line in result.summary.lines():
