@@ -188,11 +188,9 @@ class Damage(NamedTuple):
     messages: dict[str, int]
 
     def __str__(self) -> str:
-        where = (
-            f"chunk {self.chunk} of {self.chunks} (byte {self.offset})"
-            if self.chunk
-            else ("data section")
-        )
+        where = "data section"
+        if self.chunk:
+            where = f"chunk {self.chunk} of {self.chunks} (byte {self.offset})"
         held = f", held {sum(self.messages.values())} messages" if self.messages else ""
         return f"{self.path}: {where} {self.why}{held}"
 
