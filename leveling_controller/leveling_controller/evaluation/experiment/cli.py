@@ -1,7 +1,8 @@
-"""leveling-experiment: the paper's protocol, a payload sweep and noise studies (lockstep, no ROS).
+"""leveling-experiment: the paper's protocol, a payload sweep and the powered study (no ROS).
 
-`paper`, `sweep`, `noise` and `training-noise` each write DIR/results.json, a Markdown
-table and figures; `report` turns them into docs/results.md.
+`paper`, `sweep` and `study` each write DIR/results.json, a Markdown table and figures;
+`report` turns them into docs/results.md. `study` sweeps every uncertainty factor with
+paired episodes and 95 % intervals (docs/study.md), locally or on a Dask cluster.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from t2fnn_core import ModelFileError
 
-from . import noise, paper, plots, sweep, training_noise
+from . import paper, plots, sweep
 from .runs import RunResult, RunSpec, run_all
 
 
@@ -66,6 +67,7 @@ def run_paper(
         "paper", out, specs, jobs, seed=seed, model_path=model_path or "default"
     )
     summary = doc["summary"] = paper.summarise(results)
+    doc["comparison"] = paper.comparison(results, seed)
     for i, start_deg in enumerate(paper.PAPER_STARTS_DEG):
         plots.fig7(results, start_deg, out / f"fig7_start{i}.png")
         plots.fig8(results, start_deg, out / f"fig8_start{i}.png")
@@ -79,6 +81,11 @@ def run_paper(
         doc,
         "| network | runs | levelled in 20 s | mean settle (s) | max settle (s) | mean STD (deg) | travel floor (s) |",
         rows,
+    )
+    comp = doc["comparison"]
+    print(
+        f"T2FNN / T1FNN across-run STD {plots.fmt_ci(comp['std_ratio'])} (95 % CI, "
+        f"{comp['n_pairs']} pairs): {comp['verdict']}"
     )
     return doc
 
@@ -104,44 +111,19 @@ def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -
     return doc
 
 
-def run_noise(out: Path, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
-    specs = noise.noise_specs(seed, model_path)
-    results, doc = _run_protocol(
-        "noise", out, specs, jobs, seed=seed, model_path=model_path or "default"
-    )
-    summary = doc["summary"] = noise.summarise(results)
-    rows = [
-        f"| {row['noise_std_deg']} | {plots.LABELS[row['network']]} | {row['levelled_within_20_s']} of {row['runs']} | "
-        f"{row['mean_std_deg']:.4f} | {row['mean_abs_tilt_after_10_s_deg']:.4f} |"
-        for row in summary
-    ]
-    _write(
-        out,
-        doc,
-        "| sensor noise (deg) | network | levelled in 20 s | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
-        rows,
-    )
-    return doc
+def run_study(
+    out: Path,
+    spec_path: Path | None,
+    episodes: int | None,
+    seed: int,
+    jobs: int | None,
+    scheduler: str | None,
+) -> dict[str, object]:
+    from .study import run_study as run
+    from .study_spec import load_spec
 
-
-def run_training_noise(out: Path, seed: int, jobs: int | None) -> dict[str, object]:
-    models = training_noise.train_models(out, seed, jobs)
-    results, doc = _run_protocol(
-        "training-noise", out, training_noise.specs(models, seed), jobs, seed=seed, models=models
-    )
-    summary = doc["summary"] = training_noise.summarise(models, results)
-    rows = [
-        f"| {row['tolerance_deg'][0]}-{row['tolerance_deg'][1]} | {row['pair_noise_rms_mm']:.1f} | {plots.LABELS[row['network']]} | "
-        f"{row['levelled_within_20_s']} of {row['runs']} | {plots.fmt(row['mean_settle_s'])} | {row['mean_std_deg']:.4f} | "
-        f"{row['mean_abs_tilt_after_10_s_deg']:.4f} |"
-        for row in summary
-    ]
-    _write(
-        out,
-        doc,
-        "| operator tolerance (deg) | pair noise RMS (mm) | network | levelled in 20 s | mean settle (s) | across-run STD (deg) | mean abs tilt after 10 s (deg) |",
-        rows,
-    )
+    doc = run(out, load_spec(spec_path, episodes), seed, jobs, scheduler)
+    print((out / "results.md").read_text(), end="")
     return doc
 
 
@@ -151,29 +133,36 @@ def main(argv: list[str] | None = None) -> int:
     helps = {
         "paper": "the paper's protocol: 4 starts x 5 runs, T2FNN and T1FNN (Figs 7-8)",
         "sweep": "random payloads and noise, T2FNN, T1FNN and a PI baseline",
-        "noise": "sensor noise beyond the inclinometer's spec",
-        "training-noise": "models trained from sloppier simulated operators",
     }
     for name, text in helps.items():
         p = sub.add_parser(name, help=text)
         p.add_argument("--out", type=Path, required=True, help="output directory")
         p.add_argument("--seed", type=int, default=1)
         p.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
-        if name != "training-noise":
-            p.add_argument("--model", default="", help="model file (default: the shipped model)")
+        p.add_argument("--model", default="", help="model file (default: the shipped model)")
         if name == "sweep":
             p.add_argument("--payloads", type=int, default=100)
         else:
             p.add_argument(
                 "--runs", type=int, default=paper.RUNS_PER_START, help="runs per start (paper: 5)"
             )
+    study = sub.add_parser(
+        "study", help="every uncertainty factor, paired episodes, 95 %% intervals (docs/study.md)"
+    )
+    study.add_argument("--out", type=Path, required=True, help="output directory (resumed)")
+    study.add_argument("--episodes", type=int, default=None, help="pairs per condition (1000)")
+    study.add_argument("--seed", type=int, default=1)
+    study.add_argument(
+        "--jobs", type=int, default=None, help="local processes (default: all cores)"
+    )
+    study.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786"
+    )
+    study.add_argument("--spec", type=Path, default=None, help="YAML/JSON study spec")
     report = sub.add_parser("report", help="write docs/results.md from the outputs above")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
-    report.add_argument("--noise", type=Path, default=None, help="output of `noise` (optional)")
-    report.add_argument(
-        "--training-noise", type=Path, default=None, help="output of `training-noise` (optional)"
-    )
+    report.add_argument("--study", type=Path, default=None, help="output of `study` (optional)")
     report.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = parser.parse_args(argv)
     try:
@@ -181,10 +170,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.runs < 2:
                 parser.error("--runs must be at least 2 (the STD needs two runs)")
             run_paper(args.out, args.seed, args.jobs, args.model, args.runs)
-        elif args.command == "training-noise":
-            run_training_noise(args.out, args.seed, args.jobs)
-        elif args.command == "noise":
-            run_noise(args.out, args.seed, args.jobs, args.model)
+        elif args.command == "study":
+            if args.episodes is not None and args.episodes < 1:
+                parser.error("--episodes must be at least 1")
+            run_study(args.out, args.spec, args.episodes, args.seed, args.jobs, args.scheduler)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
@@ -192,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .report import write_report
 
-            write_report(args.paper, args.sweep, args.out, args.noise, args.training_noise)
+            write_report(args.paper, args.sweep, args.out, args.study)
     except (ModelFileError, OSError, ValueError) as error:
         print(f"leveling-experiment: {error}", file=sys.stderr)
         return 1

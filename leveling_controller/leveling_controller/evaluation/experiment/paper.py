@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import stats
 from .runs import RunResult, RunSpec
 
 PAPER_STARTS_DEG: tuple[tuple[float, float], ...] = (
@@ -62,3 +63,36 @@ def summarise(results: list[RunResult]) -> dict[str, dict[str, object]]:
             "mean_travel_floor_s": float(np.mean([r.travel_floor_s for r in mine])),
         }
     return summary
+
+
+def comparison(results: list[RunResult], seed: int, n_boot: int = 2000) -> dict[str, object]:
+    """T2/T1 across-run STD ratio and mean settling difference of the protocol, with 95 %
+    paired-bootstrap intervals (pairs resampled within each start, as in the study)."""
+    t2 = [r for r in results if r.spec.controller == "t2fnn"]
+    t1 = [r for r in results if r.spec.controller == "t1fnn"]
+    if [(r.spec.initial_deg, r.spec.seed) for r in t2] != [
+        (r.spec.initial_deg, r.spec.seed) for r in t1
+    ]:
+        raise ValueError("the protocol's T2FNN and T1FNN runs are not paired")
+    strata = np.array([PAPER_STARTS_DEG.index(r.spec.initial_deg) for r in t2])
+    x2, x1 = (np.stack([r.true_deg for r in rs]) for rs in (t2, t1))
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x9A9E5,)))
+    boot = stats.resample(strata, n_boot, rng)
+    est = stats.spread(x2, strata) / stats.spread(x1, strata)
+    ratio = stats.interval(
+        est, stats.ratio(stats.boot_spread(x2, boot), stats.boot_spread(x1, boot))
+    )
+    horizon = [r.spec.duration_s for r in t2]
+    diff = np.array(
+        [
+            min(a.settle_s if a.settle_s is not None else h, h)
+            - min(b.settle_s if b.settle_s is not None else h, h)
+            for a, b, h in zip(t2, t1, horizon, strict=True)
+        ]
+    )
+    return {
+        "n_pairs": len(t2),
+        "std_ratio": ratio,
+        "verdict": stats.verdict(ratio["ci95"]),
+        "settle_diff_s": stats.interval(float(diff.mean()), stats.boot_mean(diff, boot)),
+    }

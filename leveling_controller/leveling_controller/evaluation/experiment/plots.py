@@ -23,6 +23,13 @@ def fmt(value: object, digits: int = 2) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
+def fmt_ci(value: dict, digits: int = 2) -> str:
+    """An estimate with its interval: 0.95 [0.88, 1.02]."""
+    est, (lo, hi) = value["estimate"], value["ci95"]
+    text = ["n/a" if v is None else f"{v:.{digits}f}" for v in (est, lo, hi)]
+    return f"{text[0]} [{text[1]}, {text[2]}]"
+
+
 def fig7(results: list[RunResult], start: tuple[float, float], path: Path) -> None:
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey="row")
     for col, network in enumerate(NETWORKS):
@@ -77,6 +84,56 @@ def sweep_figure(results: list[RunResult], path: Path) -> None:
     ax.set_xlim(0, 32)
     ax.grid(alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _level_position(value: object) -> float | None:
+    """A level's place on a numeric axis: a number, or a value equal on both axes."""
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, list) and value and all(v == value[0] for v in value):
+        return float(value[0])
+    return None
+
+
+def study_figure(doc: dict, path: Path) -> None:
+    """The T2/T1 across-run STD ratio with its 95 % interval against each factor's level,
+    one panel per factor, the nominal condition at the factor's default."""
+    factors = doc["factors"]
+    nominal = [c for c in doc["conditions"] if c["factor"] == "nominal"]
+    if not factors:
+        return
+    cols = min(3, len(factors))
+    rows = -(-len(factors) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    for ax, factor in zip(axes.flat, factors, strict=False):
+        mine = [c for c in doc["conditions"] if c["field"] == factor["field"]]
+        points = [(factor["default"], "nominal", c) for c in nominal]
+        points += [(c["level_value"], str(c["level"]), c) for c in mine]
+        numeric = [_level_position(v) for v, _, _ in points]
+        if None in numeric:
+            numeric = list(range(len(points)))
+            ax.set_xticks(numeric, [label for _, label, _ in points], rotation=30)
+        est = np.array(
+            [
+                np.nan if c["std_ratio"]["estimate"] is None else c["std_ratio"]["estimate"]
+                for _, _, c in points
+            ]
+        )
+        ci = np.array(
+            [[np.nan if v is None else v for v in c["std_ratio"]["ci95"]] for _, _, c in points]
+        ).reshape(-1, 2)
+        ax.errorbar(numeric, est, yerr=[est - ci[:, 0], ci[:, 1] - est], fmt="o-", capsize=4)
+        ax.axhline(1.0, color="k", lw=1, ls="--")
+        ax.set_title(factor["name"])
+        ax.set_xlabel(f"level ({factor['unit']})" if factor["unit"] else "level")
+        ax.set_ylabel("STD ratio T2FNN / T1FNN")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(factors) :]:
+        ax.set_visible(False)
+    fig.suptitle(f"95 % paired-bootstrap intervals, {doc['episodes']} pairs per condition")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -106,16 +106,17 @@ def run_all(
         iterator: Iterator[RunResult] = map(run_one, specs)
         for result in iterator:
             results.append(result)
-            _progress(label, len(results), len(specs), start)
+            progress(label, len(results), len(specs), start)
         return results
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for result in pool.map(run_one, specs, chunksize=1):
             results.append(result)
-            _progress(label, len(results), len(specs), start)
+            progress(label, len(results), len(specs), start)
     return results
 
 
-def _progress(label: str, done: int, total: int, start: float) -> None:
+def progress(label: str, done: int, total: int, start: float) -> None:
+    """One progress bar line on stderr, redrawn in place; a newline when done."""
     width = 30
     filled = round(width * done / total)
     elapsed = time.monotonic() - start

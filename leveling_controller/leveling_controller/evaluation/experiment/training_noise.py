@@ -1,18 +1,15 @@
-"""Noisy training data: models trained from sloppier operators, T2FNN against T1FNN.
+"""Noisy training data: a model trained from a sloppier operator's simulated session.
 
 The paper's third source of uncertainty is the training data itself, taken from manual
 adjustment. Here the operator of the simulated session (leveling_controller.training.manual_session)
 leaves each payload "level" within a tolerance drawn from a range; a wider range gives
-noisier (theta, u) pairs. For each range a session is simulated, the pairs are the
-operator's own read angle and the units' change (what t2fnn-train extracts from the bag,
-taken here from the generator to skip the recording), an IT2FNN is trained by ILSE as in
-the paper, and it and its T1 counterpart run the first start angle eight times.
+noisier (theta, u) pairs. The pairs are the operator's own read angle and the units' change
+(what t2fnn-train extracts from the bag, taken here from the generator to skip the
+recording), and an IT2FNN is trained on them by ILSE as in the paper. The study's
+training-data factor (`operator_tolerance_deg`) runs these models and their T1 counterparts.
 """
 
 from __future__ import annotations
-
-from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
 
@@ -23,20 +20,14 @@ from leveling_controller.training.manual_session import (
 )
 from t2fnn_core import paper_model, train_ilse
 
-from .paper import NETWORKS, across_run_std_deg
-from .runs import RunResult, RunSpec
 
-TOLERANCES_DEG: tuple[tuple[float, float], ...] = ((0.1, 0.3), (0.3, 0.8), (0.6, 1.5))
-ADJUSTMENTS = 200
-START_DEG = (5.8, 2.7)
-RUNS = 8
-
-
-def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]:
-    index, tolerance, seed, path = args
+def train_operator_model(
+    tolerance_deg: tuple[float, float], seed: int, path: str, adjustments: int
+) -> dict[str, object]:
+    """Simulate one session, train by ILSE, save the model to path; what the pairs were."""
     session = simulate_session(
-        SessionConfig(adjustments=ADJUSTMENTS),
-        OperatorParams(tolerance_deg=tolerance),
+        SessionConfig(adjustments=adjustments),
+        OperatorParams(tolerance_deg=tolerance_deg),
         seed,
         lambda *_: None,
     )
@@ -47,66 +38,11 @@ def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]
     result = train_ilse(paper_model(), theta, u)
     result.model.save(path)
     return {
-        "level": index,
-        "tolerance_deg": list(tolerance),
+        "tolerance_deg": list(tolerance_deg),
+        "session_seed": seed,
+        "adjustments": adjustments,
         "pairs": len(used),
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
         "model_path": path,
     }
-
-
-def train_models(out: Path, seed: int, jobs: int | None) -> list[dict[str, object]]:
-    """One trained model per tolerance range, sessions simulated in parallel."""
-    out.mkdir(parents=True, exist_ok=True)
-    tasks = [
-        (i, tol, seed * 100 + i, str(out / f"model_tolerance{i}.json"))
-        for i, tol in enumerate(TOLERANCES_DEG)
-    ]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(_train, tasks))
-
-
-def specs(models: list[dict[str, object]], seed: int) -> list[RunSpec]:
-    return [
-        RunSpec(
-            net,
-            START_DEG,
-            seed * 10_000 + 2_000 + r,
-            model_path=str(m["model_path"]),
-            tags={"level": m["level"]},
-        )
-        for m in models
-        for r in range(RUNS)
-        for net in NETWORKS
-    ]
-
-
-def summarise(models: list[dict[str, object]], results: list[RunResult]) -> list[dict[str, object]]:
-    rows = []
-    for m in models:
-        for net in NETWORKS:
-            mine = [
-                r
-                for r in results
-                if r.spec.controller == net and r.spec.tags["level"] == m["level"]
-            ]
-            settles = [r.settle_s for r in mine]
-            late = np.concatenate([np.abs(r.true_deg[r.t_s >= 10.0]).ravel() for r in mine])
-            rows.append(
-                {
-                    **{
-                        k: m[k]
-                        for k in ("tolerance_deg", "pairs", "pair_noise_rms_mm", "train_rmse_mm")
-                    },
-                    "network": net,
-                    "runs": len(mine),
-                    "levelled_within_20_s": sum(1 for s in settles if s is not None and s <= 20.0),
-                    "mean_settle_s": float(np.mean([s for s in settles if s is not None]))
-                    if any(s is not None for s in settles)
-                    else None,
-                    "mean_std_deg": float(across_run_std_deg(mine).mean()),
-                    "mean_abs_tilt_after_10_s_deg": float(late.mean()),
-                }
-            )
-    return rows
