@@ -65,9 +65,12 @@ def summarise(results: list[RunResult]) -> dict[str, dict[str, object]]:
     return summary
 
 
-def comparison(results: list[RunResult], seed: int, n_boot: int = 2000) -> dict[str, object]:
-    """T2/T1 across-run STD ratio and mean settling difference of the protocol, with 95 %
-    paired-bootstrap intervals (pairs resampled within each start, as in the study)."""
+def comparison(
+    results: list[RunResult], seed: int, n_boot: int = 2000, window_s: float = 20.0
+) -> dict[str, object]:
+    """T2/T1 across-run STD ratio (over the first `window_s`, the study's episode length)
+    and mean settling difference of the protocol, with 95 % paired-bootstrap intervals
+    (pairs resampled within each start, as in the study)."""
     t2 = [r for r in results if r.spec.controller == "t2fnn"]
     t1 = [r for r in results if r.spec.controller == "t1fnn"]
     if [(r.spec.initial_deg, r.spec.seed) for r in t2] != [
@@ -75,7 +78,7 @@ def comparison(results: list[RunResult], seed: int, n_boot: int = 2000) -> dict[
     ]:
         raise ValueError("the protocol's T2FNN and T1FNN runs are not paired")
     strata = np.array([PAPER_STARTS_DEG.index(r.spec.initial_deg) for r in t2])
-    x2, x1 = (np.stack([r.true_deg for r in rs]) for rs in (t2, t1))
+    x2, x1 = (np.stack([r.true_deg[r.t_s <= window_s + 1e-9] for r in rs]) for rs in (t2, t1))
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x9A9E5,)))
     boot = stats.resample(strata, n_boot, rng)
     est = stats.spread(x2, strata) / stats.spread(x1, strata)
@@ -92,6 +95,7 @@ def comparison(results: list[RunResult], seed: int, n_boot: int = 2000) -> dict[
     )
     return {
         "n_pairs": len(t2),
+        "window_s": window_s,
         "std_ratio": ratio,
         "verdict": stats.verdict(ratio["ci95"]),
         "settle_diff_s": stats.interval(float(diff.mean()), stats.boot_mean(diff, boot)),
