@@ -38,14 +38,15 @@ demo: venv
 bench: venv
 	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
 
-# The paper's protocol, the payload sweep, the noise studies and docs/results.md (about 5 minutes).
+# The paper's protocol, the payload sweep, the powered study and docs/results.md. The study
+# resumes from out/study (docs/study.md): after a change of the simulator or the policy,
+# rm -rf out/study first. About 10 minutes on 2 cores with the batched simulator.
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep
-	$(VENV)/bin/leveling-experiment noise --out out/noise
-	$(VENV)/bin/leveling-experiment training-noise --out out/training_noise
-	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --noise out/noise \
-		--training-noise out/training_noise --out docs/results.md
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --out out/study
+	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --study out/study \
+		--out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -15,8 +15,11 @@ from leveling_controller.evaluation.experiment.paper import (
     paper_specs,
     summarise,
 )
+from leveling_controller.evaluation.experiment.plots import fmt_ci
 from leveling_controller.evaluation.experiment.runs import RunResult, RunSpec, run_one
+from leveling_controller.evaluation.experiment.study import run_study
 from leveling_controller.evaluation.experiment.sweep import MAX_START_DEG, sweep_specs
+from tests.leveling_controller.test_study import small_spec, stub_simulate
 
 pytestmark = pytest.mark.slow  # experiment protocols of many closed-loop runs
 
@@ -117,14 +120,20 @@ def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:
     assert main(["sweep", "--out", str(sweep_dir), "--payloads", "3", "--jobs", "1"]) == 0
     sweep = json.loads((sweep_dir / "results.json").read_text())
     assert set(sweep["summary"]) == {"t2fnn", "t1fnn", "pi"}
+    comp = doc["comparison"]
+    assert comp["n_pairs"] == 8 and comp["std_ratio"]["ci95"][0] <= comp["std_ratio"]["estimate"]
+    study_dir = tmp_path / "study"
+    run_study(study_dir, small_spec(), seed=1, jobs=1, simulate=stub_simulate)
     report = tmp_path / "docs" / "results.md"
-    assert (
-        main(["report", "--paper", str(paper_dir), "--sweep", str(sweep_dir), "--out", str(report)])
-        == 0
-    )
+    args = ["report", "--paper", str(paper_dir), "--sweep", str(sweep_dir), "--out", str(report)]
+    assert main([*args, "--study", str(study_dir)]) == 0
     text = report.read_text()
     mean = doc["summary"]["t2fnn"]["mean_settle_s"]
     assert f"{mean:.2f}" in text and (tmp_path / "docs" / "figures" / "fig7_start0.png").exists()
+    assert fmt_ci(comp["std_ratio"]) in text  # the protocol's ratio with its interval
+    assert "| payload mass | 20-80 | 24 | 0.50 [0.50, 0.50] | T2FNN more consistent |" in text
+    assert "How much a 5-run protocol can vary" in text and "backlash" in text
+    assert (tmp_path / "docs" / "figures" / "study_std_ratio.png").exists()
 
 
 def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
@@ -138,64 +147,3 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert (
         err.startswith("leveling-experiment:") and "no such model file" in err and "\n" not in err
     )
-
-
-def test_noise_protocol_pairs_seeds_and_summarises_per_level() -> None:
-    from leveling_controller.evaluation.experiment.noise import NOISE_LEVELS_DEG, RUNS, noise_specs
-    from leveling_controller.evaluation.experiment.noise import summarise as noise_summary
-
-    specs = noise_specs(seed=2)
-    assert len(specs) == len(NOISE_LEVELS_DEG) * RUNS * 2
-    for level in NOISE_LEVELS_DEG:
-        seeds = {
-            s.controller: sorted(
-                x.seed for x in specs if x.noise_std_deg == level and x.controller == s.controller
-            )
-            for s in specs
-        }
-        assert seeds["t2fnn"] == seeds["t1fnn"]
-    theta = np.ones((300, 2)) * 0.05
-    results = []
-    for spec in specs:
-        t = np.arange(300) * 0.1
-        results.append(
-            RunResult(
-                spec,
-                6.0,
-                6.0,
-                (0.05, 0.05),
-                5.0,
-                t,
-                theta + 0.01 * (spec.seed % 3),
-                np.zeros_like(theta),
-            )
-        )
-    rows = noise_summary(results)
-    assert len(rows) == 2 * len(NOISE_LEVELS_DEG)
-    assert all(r["levelled_within_20_s"] == RUNS for r in rows)
-    assert rows[0]["mean_abs_tilt_after_10_s_deg"] == pytest.approx(
-        np.mean(
-            [
-                0.05 + 0.01 * (s.seed % 3)
-                for s in specs
-                if s.controller == "t2fnn" and s.noise_std_deg == 0.03
-            ]
-        )
-    )
-
-
-def test_training_noise_trains_one_model_per_tolerance(tmp_path: Path, monkeypatch) -> None:
-    from leveling_controller.evaluation.experiment import training_noise
-    from t2fnn_core import IT2FNN
-
-    monkeypatch.setattr(training_noise, "TOLERANCES_DEG", ((0.1, 0.3), (0.6, 1.5)))
-    monkeypatch.setattr(training_noise, "ADJUSTMENTS", 6)
-    monkeypatch.setattr(training_noise, "RUNS", 2)
-    assert main(["training-noise", "--out", str(tmp_path), "--jobs", "2"]) == 0
-    doc = json.loads((tmp_path / "results.json").read_text())
-    assert [m["pairs"] for m in doc["models"]] == [6, 6]
-    sloppy, careful = doc["models"][1], doc["models"][0]
-    assert sloppy["pair_noise_rms_mm"] > careful["pair_noise_rms_mm"]  # wider tolerance, noisier u
-    for m in doc["models"]:
-        assert IT2FNN.load(m["model_path"]).metadata["training"]["samples"] == 6
-    assert len(doc["runs"]) == 2 * 2 * 2 and len(doc["summary"]) == 4
