@@ -351,3 +351,37 @@ def test_episode_specs_built_by_the_study_are_valid() -> None:
         if cond.field != "operator_tolerance_deg":
             t2, _ = pair_specs(spec, cond, 1, 0)
             assert isinstance(t2, EpisodeSpec) and t2.episode_config().duration_s == 20.0
+
+
+@pytest.mark.slow
+def test_a_small_real_study_from_the_command_line(tmp_path: Path) -> None:
+    spec = tmp_path / "spec.json"
+    spec.write_text(
+        json.dumps(
+            {
+                "duration_s": 9.0,
+                "bootstrap": 200,
+                "batch_pairs": 3,
+                "protocol_repeats": 50,
+                "factors": [{"name": "sensor noise", "field": "noise_std_deg", "levels": [0.1]}],
+            }
+        )
+    )
+    out = tmp_path / "study"
+    assert (
+        main(["study", "--out", str(out), "--episodes", "8", "--jobs", "2", "--spec", str(spec)])
+        == 0
+    )
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["complete"] and doc["last_run"]["episodes"] == 32
+    for c in doc["conditions"]:
+        assert c["n_pairs"] == 8 and c["verdict"] in stats.VERDICTS
+        assert c["successes"] == {"t2fnn": 8, "t1fnn": 8}  # every start levels within 9 s
+        lo, hi = c["std_ratio"]["ci95"]
+        assert 0.0 < lo <= c["std_ratio"]["estimate"] <= hi
+        assert abs(c["settle_diff_s"]["estimate"]) < 1.0
+    noisy, nominal = doc["conditions"][1], doc["conditions"][0]
+    assert noisy["std_deg"]["t1fnn"]["estimate"] > nominal["std_deg"]["t1fnn"]["estimate"]
+    assert (out / "std_ratio.png").exists() and "sensor noise | 0.1 | 8 |" in (
+        out / "results.md"
+    ).read_text()

@@ -23,7 +23,7 @@ from .paper import PAPER_STARTS_DEG
 from .plots import LABELS, fmt, fmt_ci
 from .study import markdown_table
 
-VERDICTS = ("T2FNN more consistent", "T2FNN less consistent", "indistinguishable")
+VERDICTS = stats.VERDICTS
 
 PAPER_SETTLE_S = 12.0  # "less than 0.2 deg in about 12 s" (Section 3)
 

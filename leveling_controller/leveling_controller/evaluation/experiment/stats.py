@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 Z95 = 1.959963984540054  # standard normal quantile of 0.975
+VERDICTS = ("T2FNN more consistent", "T2FNN less consistent", "indistinguishable")
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -45,28 +46,27 @@ def spread(x: np.ndarray, strata: np.ndarray) -> float:
 @dataclass(frozen=True)
 class Resamples:
     """Bootstrap draws of pair indices, stratum by stratum: ``draws[s]`` is (B, n_s) indices
-    into ``rows[s]``."""
+    into ``rows[s]``; ``counts[s]`` (B, n_s) says how often each pair appears in each
+    replicate."""
 
     rows: list[np.ndarray]
     draws: list[np.ndarray]
+    counts: list[np.ndarray]
 
     @property
     def n_boot(self) -> int:
         return self.draws[0].shape[0]
-
-    def counts(self, s: int) -> np.ndarray:
-        """(B, n_s) how often each pair of stratum s appears in each replicate."""
-        draw = self.draws[s]
-        out = np.zeros(draw.shape, dtype=float)
-        np.add.at(out, (np.arange(draw.shape[0])[:, None], draw), 1.0)
-        return out
 
 
 def resample(strata: np.ndarray, n_boot: int, rng: np.random.Generator) -> Resamples:
     """Stratified bootstrap draws of pairs (same draws for both networks)."""
     rows = strata_indices(strata)
     draws = [rng.integers(0, r.size, size=(n_boot, r.size)) for r in rows]
-    return Resamples(rows, draws)
+    counts = []
+    for r, draw in zip(rows, draws, strict=True):
+        flat = (draw + r.size * np.arange(n_boot)[:, None]).ravel()
+        counts.append(np.bincount(flat, minlength=n_boot * r.size).reshape(n_boot, r.size) * 1.0)
+    return Resamples(rows, draws, counts)
 
 
 def boot_spread(x: np.ndarray, res: Resamples) -> np.ndarray:
@@ -77,7 +77,7 @@ def boot_spread(x: np.ndarray, res: Resamples) -> np.ndarray:
         n = rows.size
         xs = x[rows].reshape(n, -1)
         xs = xs - xs.mean(axis=0)  # shift-invariant; keeps the sums well conditioned
-        c = res.counts(s)
+        c = res.counts[s]
         s1, s2 = c @ xs, c @ (xs * xs)
         var = np.maximum(s2 - s1 * s1 / n, 0.0) / (n - 1)
         per_stratum.append(np.sqrt(var).mean(axis=1))
@@ -86,7 +86,7 @@ def boot_spread(x: np.ndarray, res: Resamples) -> np.ndarray:
 
 def boot_mean(x: np.ndarray, res: Resamples) -> np.ndarray:
     """(B,) the mean of x (N,) over all pairs in every replicate."""
-    total = sum(res.counts(s) @ x[rows] for s, rows in enumerate(res.rows))
+    total = sum(c @ x[rows] for c, rows in zip(res.counts, res.rows, strict=True))
     return total / sum(rows.size for rows in res.rows)
 
 
@@ -107,7 +107,7 @@ def verdict(ci95: list[float]) -> str:
     """The T2-versus-T1 consistency verdict decided by the ratio's interval alone."""
     lo, hi = ci95
     if hi < 1.0:
-        return "T2FNN more consistent"
+        return VERDICTS[0]
     if lo > 1.0:
-        return "T2FNN less consistent"
-    return "indistinguishable"
+        return VERDICTS[1]
+    return VERDICTS[2]

@@ -154,7 +154,7 @@ def summarise(
         np.random.default_rng(seed_sequence(seed, condition, BOOTSTRAP_STREAM)),
     )
 
-    def spread_withfmt_ci(x: dict[str, np.ndarray]) -> tuple[dict, dict]:
+    def spread_with_ci(x: dict[str, np.ndarray]) -> tuple[dict, dict]:
         est = {net: stats.spread(x[net], strata) for net in NETWORKS}
         reps = {net: stats.boot_spread(x[net], boot) for net in NETWORKS}
         per_net = {net: stats.interval(est[net], reps[net]) for net in NETWORKS}
@@ -163,8 +163,8 @@ def summarise(
         )
         return ratio, per_net
 
-    std_ratio, std_deg = spread_withfmt_ci(true)
-    final_ratio, final_deg = spread_withfmt_ci(final)
+    std_ratio, std_deg = spread_with_ci(true)
+    final_ratio, final_deg = spread_with_ci(final)
     diff = settle["t2fnn"] - settle["t1fnn"]
     ok_diff = ok["t2fnn"].astype(float) - ok["t1fnn"].astype(float)
     successes = {net: int(ok[net].sum()) for net in NETWORKS}
@@ -280,6 +280,7 @@ def run_study(
     todo = [c for c in conditions if not files[c.slug].exists()]
     training = [c for c in conditions if c.field == TRAINING_FIELD]
     total = 2 * spec.episodes * len(todo)
+    began_run = time.monotonic()
     with executor(jobs, scheduler) as pool:
         models = _train_models(pool, out, spec, seed, training, todo)
         futures = {
@@ -312,7 +313,12 @@ def run_study(
                 for future in pending:
                     future.cancel()
             raise
-    doc = write_results(out, spec, seed, conditions, files, models)
+    run = {
+        "episodes": total,
+        "wall_s": time.monotonic() - began_run,
+        "where": scheduler or f"{jobs or os.cpu_count()} local processes",
+    }
+    doc = write_results(out, spec, seed, conditions, files, models, run)
     study_figure(doc, out / "std_ratio.png")
     return doc
 
@@ -324,8 +330,11 @@ def write_results(
     conditions: list[Condition],
     files: dict[str, Path],
     models: dict[str, dict[str, object]],
+    last_run: dict[str, object] | None = None,
 ) -> dict[str, object]:
-    """DIR/results.json and DIR/results.md from the condition records written so far."""
+    """DIR/results.json and DIR/results.md from the condition records written so far;
+    `last_run`: episodes simulated and wall time of the run that just ended (training
+    included), for throughput, outside the conditions."""
     finished = [
         json.loads(files[c.slug].read_text())["condition"]
         for c in conditions
@@ -348,6 +357,7 @@ def write_results(
         "pending_factors": [{"name": f.name, "field": f.field} for f in spec.pending],
         "models": [models[k] for k in sorted(models)],
         "spec": spec.to_json(),
+        "last_run": last_run,
         "conditions": finished,
     }
     write_json(out / "results.json", doc)
