@@ -116,6 +116,9 @@ def study_figure(doc: dict, path: Path) -> None:
         if None in numeric:
             numeric = list(range(len(points)))
             ax.set_xticks(numeric, [label for _, label, _ in points], rotation=30)
+        else:  # in level order, the nominal among them
+            order = np.argsort(numeric, kind="stable")
+            numeric, points = [numeric[i] for i in order], [points[i] for i in order]
         est = np.array(
             [
                 np.nan if c["std_ratio"]["estimate"] is None else c["std_ratio"]["estimate"]
