@@ -123,7 +123,7 @@ def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:
     comp = doc["comparison"]
     assert comp["n_pairs"] == 8 and comp["std_ratio"]["ci95"][0] <= comp["std_ratio"]["estimate"]
     study_dir = tmp_path / "study"
-    run_study(study_dir, small_spec(), seed=1, jobs=1, simulate=stub_simulate)
+    run_study(study_dir, small_spec(episodes=40), seed=1, jobs=1, simulate=stub_simulate)
     report = tmp_path / "docs" / "results.md"
     args = ["report", "--paper", str(paper_dir), "--sweep", str(sweep_dir), "--out", str(report)]
     assert main([*args, "--study", str(study_dir)]) == 0
@@ -131,7 +131,7 @@ def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:
     mean = doc["summary"]["t2fnn"]["mean_settle_s"]
     assert f"{mean:.2f}" in text and (tmp_path / "docs" / "figures" / "fig7_start0.png").exists()
     assert fmt_ci(comp["std_ratio"]) in text  # the protocol's ratio with its interval
-    assert "| payload mass | 20-80 | 24 | 0.50 [0.50, 0.50] | T2FNN more consistent |" in text
+    assert "| payload mass | 20-80 | 40 | 0.50 [0.50, 0.50] | T2FNN more consistent |" in text
     assert "How much a 5-run protocol can vary" in text and "backlash" in text
     assert (tmp_path / "docs" / "figures" / "study_std_ratio.png").exists()
 

@@ -131,14 +131,14 @@ def test_verdict_is_decided_by_the_interval() -> None:
 def test_summary_of_exactly_scaled_pairs() -> None:
     """T2FNN deviations exactly half of T1FNN's: ratio 0.5 with a zero-width interval,
     every 5-run protocol 0.5 too; identical networks give exactly 1."""
-    spec = small_spec(episodes=20, bootstrap=200)
+    spec = small_spec(episodes=40, bootstrap=200)
     rng = np.random.default_rng(3)
     common = rng.normal(size=(1, 30, 2))  # the trajectory every run shares
-    noise = rng.normal(size=(20, 30, 2))
+    noise = rng.normal(size=(40, 30, 2))
     for share, verdict in ((0.5, "T2FNN more consistent"), (1.0, "indistinguishable")):
-        true = np.empty((40, 30, 2))
+        true = np.empty((80, 30, 2))
         true[0::2], true[1::2] = common + share * noise, common + noise
-        settle = np.tile([3.0, 4.0], 20)
+        settle = np.tile([3.0, 4.0], 40)
         result = BatchResult(np.arange(30) * 0.1, true, settle, true[:, -1])
         rec = study.summarise(Condition("nominal", "", None), result, spec, seed=1)
         assert rec["std_ratio"]["estimate"] == pytest.approx(share, rel=1e-12)
@@ -146,7 +146,10 @@ def test_summary_of_exactly_scaled_pairs() -> None:
         assert rec["verdict"] == verdict
         assert rec["protocol_5run"]["ratio_range95"] == pytest.approx([share, share], rel=1e-9)
         assert rec["settle_diff_s"]["estimate"] == pytest.approx(-1.0)
-        assert rec["successes"] == {"t2fnn": 20, "t1fnn": 20}
+        assert rec["successes"] == {"t2fnn": 40, "t1fnn": 40}
+    four_starts = small_spec(episodes=40, starts_deg=[[5.8, 2.7], [1, 1], [2, 2], [3, 3]])
+    few = study.summarise(Condition("nominal", "", None), result, four_starts, 1)
+    assert few["protocol_5run"] is None  # 10 pairs per start: too few to draw 5-run protocols
 
 
 # --- pairing and seeds -------------------------------------------------------------------

@@ -236,7 +236,8 @@ def _study_section(study: dict) -> list[str]:
         + f". With {len(conditions)} conditions at 95 % each, about "
         f"{0.05 * len(conditions):.1f} would exclude 1 by chance alone if the two networks were "
         "equally consistent everywhere, so an isolated verdict at the edge of its interval "
-        "is weak evidence; a factor whose levels agree is strong.",
+        "is weak evidence; a factor whose levels agree is strong. A verdict says whether the "
+        "difference is resolved at this N, not whether it matters: read the ratio's size.",
         "",
     ]
     for factor in study["factors"]:

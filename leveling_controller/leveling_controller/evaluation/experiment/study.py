@@ -113,9 +113,10 @@ def protocol_spread(
     true_t2: np.ndarray, true_t1: np.ndarray, strata: np.ndarray, repeats: int, rng
 ) -> dict[str, object] | None:
     """How the paper's 5-run protocol varies: the T2/T1 STD ratio of `repeats` protocols,
-    each taking 5 pairs per start without replacement from this condition's pairs."""
+    each taking 5 pairs per start without replacement from this condition's pairs (None
+    with fewer than 20 pairs per start)."""
     rows = stats.strata_indices(strata)
-    if min(r.size for r in rows) < PROTOCOL_RUNS:
+    if min(r.size for r in rows) < 4 * PROTOCOL_RUNS:  # fewer: the draws overlap too much to tell
         return None
     sums = np.zeros((2, repeats))
     for r in rows:
