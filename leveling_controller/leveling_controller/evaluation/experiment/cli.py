@@ -83,10 +83,14 @@ def run_paper(
         rows,
     )
     comp = doc["comparison"]
-    print(
-        f"T2FNN / T1FNN across-run STD {plots.fmt_ci(comp['std_ratio'])} (95 % CI, "
-        f"{comp['n_pairs']} pairs): {comp['verdict']}"
+    line = (
+        f"T2FNN / T1FNN across-run STD over the first {comp['window_s']:g} s: "
+        f"{plots.fmt_ci(comp['std_ratio'])} (95 % paired bootstrap, {comp['n_pairs']} pairs): "
+        f"{comp['verdict']}"
     )
+    with (out / "results.md").open("a") as table:
+        table.write(f"\n{line}\n")
+    print(line)
     return doc
 
 
@@ -153,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
     study.add_argument("--episodes", type=int, default=None, help="pairs per condition (1000)")
     study.add_argument("--seed", type=int, default=1)
     study.add_argument(
-        "--jobs", type=int, default=None, help="local processes (default: all cores)"
+        "--jobs",
+        type=int,
+        default=None,
+        help="local processes (default: all cores; not used with --scheduler)",
     )
     study.add_argument(
         "--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786"
