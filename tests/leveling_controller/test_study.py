@@ -122,6 +122,23 @@ def test_bootstrap_sd_of_a_mean_is_the_plug_in_standard_error() -> None:
     assert stats.boot_mean(y, res).std() == pytest.approx(expected, rel=0.03)
 
 
+def test_the_ratio_interval_covers_the_true_ratio_95_percent_of_the_time() -> None:
+    """Correlated pairs (r = 0.8) whose T2FNN deviations have 0.9 times the T1FNN's SD:
+    the expected across-run STDs are in ratio 0.9 exactly. 500 data sets of 400 pairs over
+    4 starts (at 200 pairs the percentile interval covers about 92 %, at 400-1000 95 %)."""
+    rng = np.random.default_rng(11)
+    strata = np.arange(400) % 4
+    covered = 0
+    for _ in range(500):
+        z, e = rng.normal(size=(2, 400, 5, 2))
+        t1, t2 = z, 0.9 * (0.8 * z + 0.6 * e)
+        res = stats.resample(strata, 400, rng)
+        ratio = stats.ratio(stats.boot_spread(t2, res), stats.boot_spread(t1, res))
+        ci = stats.interval(stats.spread(t2, strata) / stats.spread(t1, strata), ratio)["ci95"]
+        covered += ci[0] <= 0.9 <= ci[1]
+    assert 0.92 <= covered / 500 <= 0.98  # binomial SD of the coverage: 1 %
+
+
 def test_verdict_is_decided_by_the_interval() -> None:
     assert stats.verdict([0.80, 0.97]) == "T2FNN more consistent"
     assert stats.verdict([1.01, 1.30]) == "T2FNN less consistent"

@@ -291,7 +291,7 @@ def run_study(
                 spec,
                 c,
                 seed,
-                str(models[c.label]["model_path"]) if c in training else "",
+                str(_model_file(out, spec, seed, c)) if c in training else "",
             )
             for c in todo
         }
