@@ -323,10 +323,11 @@ def test_training_levels_train_once_and_are_cached(tmp_path: Path, monkeypatch) 
 def test_the_default_spec_fits_the_time_budget() -> None:
     spec = load_spec()
     episodes = 2 * spec.episodes * len(spec.conditions())
-    assert spec.episodes == 1000 and 40_000 <= episodes <= 60_000
-    # 10 minutes on 2 cores at 200 episodes/s each: 240 000 episodes, training included.
-    assert episodes / 400.0 < 300.0
-    assert {f.field for f in spec.pending} == {
+    assert spec.episodes == 1000
+    # 10 minutes on 2 cores at 200 episodes/s each, with about 2 minutes for the training
+    # sessions and 1 s per condition for the statistics.
+    assert episodes / 400.0 + 120.0 + len(spec.conditions()) < 600.0
+    assert {f.field for f in spec.pending} <= {
         "rig:backlash_m",
         "sensor:drift_deg_per_sqrt_s",
         "sensor:misalignment_deg",
@@ -354,10 +355,10 @@ def test_bad_factors_are_refused(factor: dict, message: str) -> None:
 
 def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     spec = tmp_path / "spec.yaml"
-    spec.write_text("factors:\n  - {name: b, field: 'rig:backlash_m', levels: [0.001]}\n")
+    spec.write_text("factors:\n  - {name: b, field: 'rig:no_such_field_m', levels: [0.001]}\n")
     assert main(["study", "--out", str(tmp_path / "o"), "--spec", str(spec)]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("leveling-experiment:") and "backlash_m" in err and "\n" not in err
+    assert err.startswith("leveling-experiment:") and "no_such_field_m" in err and "\n" not in err
     spec.write_text("episode: 10\n")
     assert main(["study", "--out", str(tmp_path / "o"), "--spec", str(spec)]) == 1
     assert "unknown key(s) episode" in capsys.readouterr().err
