@@ -27,7 +27,9 @@
   <exec_depend>ros2launch</exec_depend>
   <!-- No rosdep key exists (ros/rosdistro rosdep/python.yaml) for the Python modules
        zstandard and lz4 (MCAP chunk compression) nor for mcap itself, which
-       mcap-ros2-support pulls in: requirements.txt pins all three for pip. -->
+       mcap-ros2-support pulls in: requirements.txt pins all three for pip. Nor is a key
+       checked for dask and distributed (only the study on a Dask cluster uses
+       them): requirements.txt pins them too. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
