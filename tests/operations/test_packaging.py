@@ -1,11 +1,12 @@
 """The ament_python packaging stays consistent without building it (tests/operations/test_colcon.py
-builds it): one setup.py for all, entry points as in pyproject.toml, complete package.xml
+builds it): a setup.py per package, entry points as in pyproject.toml, complete package.xml
 dependencies, and config files and launch parameters that the nodes really declare.
 """
 
 from __future__ import annotations
 
 import configparser
+import subprocess
 import sys
 import tomllib
 import xml.etree.ElementTree as ET
@@ -42,9 +43,17 @@ def test_the_ros_packages_are_the_folders_with_a_package_xml() -> None:
 
 
 @pytest.mark.parametrize("package", ament.PACKAGES)
-def test_each_package_has_the_one_setup_py_a_marker_and_its_script_dir(package: str) -> None:
+def test_each_package_has_a_setup_py_a_marker_and_its_script_dir(package: str) -> None:
     folder = REPO / package
-    assert (folder / "setup.py").read_bytes() == (REPO / "t2fnn_core" / "setup.py").read_bytes()
+    # What colcon's build asks of setup.py, from the package folder, as package.xml says.
+    asked = subprocess.run(
+        [sys.executable, "setup.py", "--name", "--version"],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert asked.stdout.split() == [package, manifest(package).findtext("version")]
     assert (folder / "resource" / package).is_file()
     cfg = configparser.ConfigParser()
     cfg.read(folder / "setup.cfg")
