@@ -14,7 +14,12 @@ from leveling_controller.training.manual_session import (
     SessionConfig,
     record_session,
 )
-from leveling_controller.training.pairs import AngleSeries, JointSeries, extract_pairs
+from leveling_controller.training.pairs import (
+    AngleSeries,
+    JointSeries,
+    extract_pairs,
+    read_bag_series,
+)
 from leveling_controller.training.train import PAPER_START_ANGLES_DEG, main
 from t2fnn_core import IT2FNN
 
@@ -221,6 +226,30 @@ def test_train_end_to_end_writes_every_output(
     assert rmse == pytest.approx(summary["final_rmse_mm"], rel=1e-3)
     table = (out / "rule_table_ux.md").read_text()
     assert "theta_y PS" in table and table.count("\n| theta_y") == 5
+
+
+@pytest.mark.slow
+def test_bag_series_equal_rclpy_decoding(small_bag: Path) -> None:
+    """read_bag_series (raw CDR, decoded a topic at once) gives exactly the series that rclpy's
+    deserialisation of every message gives."""
+    from leveling_controller.bag.reader import BagReader
+
+    angles, joints = read_bag_series(small_bag)
+    ref: dict[str, list] = {"/rig/inclination": [], "/rig/joint_states": []}
+    with BagReader(small_bag) as bag:
+        for m, msg in bag.decoded(list(ref)):
+            t = (m.log_time_ns - bag.start_ns) * 1e-9
+            if m.topic == "/rig/inclination":
+                ref[m.topic].append((t, msg.vector.x, msg.vector.y))
+            else:
+                k = [list(msg.name).index(j) for j in ("unit_x", "unit_y")]
+                row = [msg.position[i] for i in k] + [msg.velocity[i] for i in k]
+                ref[m.topic].append((t, *row))
+    a, j = (np.array(ref[k]) for k in ref)
+    np.testing.assert_array_equal(angles.t_s, a[:, 0])
+    np.testing.assert_array_equal(angles.theta_deg, np.degrees(a[:, 1:]))
+    np.testing.assert_array_equal(joints.t_s, j[:, 0])
+    np.testing.assert_array_equal(np.hstack([joints.pos_m, joints.vel_m_s]), j[:, 1:])
 
 
 def _write_bag_without_angles(path: Path) -> None:

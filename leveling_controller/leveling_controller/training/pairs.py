@@ -34,7 +34,6 @@ import csv
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -269,14 +268,16 @@ def read_bag_series(
 ) -> tuple[AngleSeries, JointSeries]:
     """Angle and joint-state series of a bag, times in s from the bag's first message.
 
-    Log times are used for both topics: one recorder clock orders them consistently.
+    Log times are used for both topics: one recorder clock orders them consistently. Only
+    these two topics are read, as raw CDR, and each is decoded at once (training.cdr).
 
     Raises:
         BagError: the bag cannot be read.
         PairsError: a topic is missing or its messages are not what the rig publishes.
     """
-    from leveling_controller.bag.errors import BagError
     from leveling_controller.bag.reader import BagReader
+
+    from .cdr import CdrError, decode_joint_states, decode_vector3_stamped
 
     with BagReader(path) as bag:
         for topic, kind, wanted in (
@@ -288,38 +289,20 @@ def read_bag_series(
             if bag.topics[topic].type != wanted:
                 raise PairsError(f"{path}: {topic} is {bag.topics[topic].type}, expected {wanted}")
         t0 = bag.start_ns
-        at, theta, jt, joint_rows = [], [], [], []
-        try:
-            for m, msg in bag.decoded([angle_topic, joint_topic]):
-                t = (m.log_time_ns - t0) * 1e-9
-                if m.topic == angle_topic:
-                    at.append(t)
-                    theta.append((msg.vector.x, msg.vector.y))
-                else:
-                    jt.append(t)
-                    joint_rows.append(_joint_row(msg, path, joint_topic))
-        except (BagError, PairsError):
-            raise
-        except Exception as exc:  # the CDR of a damaged message: whatever the decoder raises
-            raise PairsError(f"{path}: a message cannot be decoded ({exc})") from None
+        times: dict[str, list[int]] = {angle_topic: [], joint_topic: []}
+        datas: dict[str, list[bytes]] = {angle_topic: [], joint_topic: []}
+        for m in bag.messages([angle_topic, joint_topic]):
+            times[m.topic].append(m.log_time_ns)
+            datas[m.topic].append(m.data)
+    at, jt = ((np.array(times[k], np.int64) - t0) * 1e-9 for k in (angle_topic, joint_topic))
     if len(at) < 2 or len(jt) < 2:
         raise PairsError(f"{path}: too few messages on {angle_topic} or {joint_topic}")
-    angles = AngleSeries(np.array(at), np.degrees(np.array(theta)))
-    rows = np.array(joint_rows, float)
-    joints = JointSeries(np.array(jt), rows[:, :2], rows[:, 2:])
-    return angles, joints
-
-
-def _joint_row(msg: Any, path: Path, topic: str) -> list[float]:
-    """[pos_x, pos_y, vel_x, vel_y] of one JointState; velocities NaN when it has none."""
-    names = list(msg.name)
     try:
-        k = (names.index("unit_x"), names.index("unit_y"))
-        pos = [msg.position[k[0]], msg.position[k[1]]]
-    except (ValueError, IndexError):
-        raise PairsError(f"{path}: {topic} has names {names}, need unit_x and unit_y") from None
-    vel = [msg.velocity[i] for i in k] if len(msg.velocity) == len(names) else [np.nan] * 2
-    return [*pos, *vel]
+        theta_rad = decode_vector3_stamped(datas[angle_topic], angle_topic)[:, :2]
+        rows = decode_joint_states(datas[joint_topic], ("unit_x", "unit_y"), joint_topic)
+    except CdrError as exc:
+        raise PairsError(f"{path}: {exc}") from None
+    return AngleSeries(at, np.degrees(theta_rad)), JointSeries(jt, rows[:, :2], rows[:, 2:])
 
 
 def write_pairs_csv(path: Path, extraction: Extraction) -> None:
