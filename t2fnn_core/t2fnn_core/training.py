@@ -1,39 +1,50 @@
-"""Learning the consequent interval weights: ILSE (eqs 15-17) and batch least squares.
+"""Learning the consequent interval weights: ILSE (eqs 15-17) for the centres, residual spreads
+for the widths, and batch least squares for reference.
 
 The output of every interval end is linear in the weights once the switch points are known
-(eq 11): u_z = q_z . w_z with w_z = [w_lower; w_upper] and q_z = [g~, h~] / 2. ILSE is
-recursive least squares over the samples, with the switch points (and so q) taken from the
-current weights at each step, one covariance per output.
+(eq 11): u_z = q_z . w_z with w_z = [w_lower; w_upper] and q_z = [g~, h~] / 2. The paper fits
+all 2M numbers to the targets by ILSE. But g~ and h~ differ only where the firing intervals
+are wide, so the regressors of a rule's two ends are nearly collinear: the data determine
+the midpoint of an interval and hardly its width, which least squares then sets by chance
+(ends drifting apart in opposite directions, or crossing, lower > upper). We write each
+interval as centre c -+ half-width s instead: u = q_c . c + q_s . s with q_c = (g~ + h~) / 2
+and q_s = (h~ - g~) / 2, and
 
-Three things the paper leaves open, and what we do:
+* **centres by ILSE** (eqs 15-17, one covariance per output, switch points from the current
+  weights at every step): what the least-squares criterion (eqs 12-14) does determine;
+* **half-widths from the data's spread**: s_k = ``spread_sigmas`` times the RMS of the
+  a-posteriori residuals u - u_hat of the samples so far, each weighted by how much rule k
+  fired for it (its normalised firing q_c). A rule's interval then spans the scatter of the
+  adjustments in its region: wide where the operator's adjustments disagree (sloppier
+  operators, noisier readings, payloads that need different corrections at one angle),
+  narrow where they agree. s >= 0 at every step, so no interval is ever inverted.
 
-* Forgetting. Eq 16 as printed has no 1/lambda, which would make lambda a mere gain factor;
-  we use the standard RLS with exponential forgetting that the cited ILSE (Nelles, Jang)
-  means: P <- (P - gamma P q q' P) / lambda.
-* Covariance wind-up. With lambda = 0.9, directions that a sample does not excite (rules that
-  barely fire) are divided by lambda at every step and P grows without bound (by 0.9^-492 over
-  the paper's data set), after which one sample can throw those weights anywhere. We bound the
-  covariance: whenever a diagonal entry would exceed ``p_max`` (default P0), its row and column
-  are scaled down, P <- S P S with S diagonal, which keeps P symmetric positive definite (done
-  together with the division by lambda, as one congruence). Excited directions are
-  unaffected; unexcited ones stay at the prior's uncertainty. Forgetting also
-  amplifies rounding: when well-excited directions make P nearly singular, P - gamma P q q' P
-  can lose definiteness, and 1/lambda then grows the negative part. A non-positive diagonal
-  entry flags that (cheaply); P is then replaced by its nearest matrix with eigenvalues in
-  [p_max 1e-12, p_max], and the repair is counted.
-* Interval validity. Least squares does not know that w_lower <= w_upper. After each pass
-  every pair with w_lower > w_upper is replaced by its Euclidean projection onto the valid set,
-  the midpoint for both ends: the nearest valid interval, which keeps the crisp output of a
-  rule (the midpoint) and collapses only the uncertainty the data could not support.
+Decisions the paper leaves open:
+
+* Eq 16. As printed, P <- P - gamma P q q' P with gamma = 1 / (lambda + q'Pq): no 1/lambda,
+  so nothing is forgotten and lambda only weights the prior (it is RLS with lambda = 1 and
+  P0 = p0 / lambda). ``eq16="exponential"`` is the standard RLS with exponential forgetting,
+  P <- (P - gamma P q q' P) / lambda, which remembers about 1 / (1 - lambda) samples.
+  docs/core.md gives the measurement that picked the default.
+* Covariance wind-up (exponential form only). With lambda = 0.9, directions that a sample
+  does not excite are divided by lambda at every step and P grows without bound. Whenever a
+  diagonal entry would exceed ``p_max`` (default P0), its row and column are scaled down,
+  P <- S P S with S diagonal, which keeps P symmetric positive definite (done together with
+  the division by lambda, as one congruence). Forgetting also amplifies rounding: when P
+  nearly singular loses definiteness, a non-positive diagonal entry flags it (cheaply) and P
+  is replaced by its nearest matrix with eigenvalues in [p_max 1e-12, p_max] (counted).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from .network import IT2FNN, as_input_batch
+
+Eq16 = Literal["printed", "exponential"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +57,7 @@ class IlseResult:
     weight_history_lower: np.ndarray  # (steps + 1, M, n_outputs): after each sample
     weight_history_upper: np.ndarray
     covariance_max_diag: np.ndarray  # (steps, n_outputs): the largest diagonal of each P
-    repaired_intervals: int  # (rule, output) pairs projected to lower == upper
+    rule_support: np.ndarray  # (M, n_outputs): samples' worth of firing each rule's width saw
     covariance_repairs: int  # steps at which P had lost definiteness to rounding and was mended
 
 
@@ -69,7 +80,8 @@ def _q(f_lower: np.ndarray, f_upper: np.ndarray, high: np.ndarray, n_outputs: in
 
 
 class _StepRegressor:
-    """q (n_out, 2M) for one sample with switch points from the current weights.
+    """q for one sample with switch points from the current weights, as (2 n_out, M) rows
+    [g~ / 2 of output 0, h~ / 2 of output 0, g~ / 2 of output 1, ...].
 
     The per-step form of the prediction kernel's candidates (type_reduction.py): the weights
     change at every ILSE step, so each end's order is sorted afresh and the candidates are
@@ -109,7 +121,7 @@ class _StepRegressor:
         high = order.argsort(axis=1) <= best[:, None]  # rank <= switch point
         g = np.where(high, f_upper, f_lower)  # g for left ends, h for right ends (eqs 9-10)
         g *= 0.5 / g.sum(axis=1, keepdims=True)
-        return g.reshape(w.shape)
+        return g
 
 
 def train_ilse(
@@ -119,27 +131,34 @@ def train_ilse(
     *,
     forgetting: float = 0.9,
     p0: float = 100.0,
+    eq16: Eq16 = "printed",
     passes: int = 1,
     initial_weights: str = "zero",
     p_max: float | None = None,
     fixed_switch_points: bool = False,
     rmse_every: int | None = None,
-    repair_intervals: bool = True,
+    spread_sigmas: float = 1.0,
 ) -> IlseResult:
-    """Train the consequent interval weights of ``model`` by ILSE on (theta, u) pairs.
+    """Train the consequent interval weights of ``model`` on (theta, u) pairs: centres by ILSE,
+    half-widths from the rules' residual spread (module docstring).
 
     Args:
         model: antecedents (and, with ``initial_weights="model"``, starting weights).
         theta_deg: (N, n_inputs) inputs in degrees; u_mm: (N, n_outputs) targets in mm.
         forgetting: lambda in (0, 1]; the paper uses 0.9.
         p0: P^0 = p0 * I, the prior's variance (the paper: 100).
+        eq16: "printed" (eq 16 as the paper prints it, no 1/lambda) or "exponential"
+            (standard RLS forgetting, P divided by lambda at every step).
         passes: passes over the data in order.
-        initial_weights: "zero" (w^0 = 0 as in the paper) or "model" (continue from it).
-        p_max: bound on the covariance diagonal against wind-up (default p0; inf disables).
-        fixed_switch_points: hold the switch points at those of the initial weights (then ILSE
-            with lambda = 1 is exactly the regularised batch least-squares solution).
+        initial_weights: "zero" (w^0 = 0 as in the paper) or "model" (continue from its
+            centres and half-widths; the spread statistics start afresh).
+        p_max: bound on the covariance diagonal against wind-up, "exponential" only
+            (default p0; inf disables).
+        fixed_switch_points: hold the switch points at those of the initial weights (then the
+            centres with lambda = 1 and spread_sigmas = 0 are exactly the regularised batch
+            least-squares solution).
         rmse_every: also take the data-set RMSE every this many samples (default: per pass).
-        repair_intervals: project lower > upper pairs to their midpoint after each pass.
+        spread_sigmas: half-width of a rule's interval in residual standard deviations.
 
     Raises:
         ValueError: on shapes, non-finite data or parameters out of range.
@@ -155,27 +174,37 @@ def train_ilse(
         raise ValueError("u_mm has non-finite values")
     if not 0.0 < forgetting <= 1.0:
         raise ValueError(f"forgetting must be in (0, 1], got {forgetting}")
+    if eq16 not in ("printed", "exponential"):
+        raise ValueError(f"eq16 must be 'printed' or 'exponential', got {eq16!r}")
     if not p0 > 0.0 or passes < 1:
         raise ValueError("need p0 > 0 and passes >= 1")
+    if not spread_sigmas >= 0.0:
+        raise ValueError(f"spread_sigmas must be >= 0, got {spread_sigmas}")
     if initial_weights not in ("zero", "model"):
         raise ValueError("initial_weights must be 'zero' or 'model'")
     p_max = p0 if p_max is None else p_max
     n_out, n_rules = model.n_outputs, model.n_rules
-    size = 2 * n_rules
 
     if initial_weights == "zero":
-        w = np.zeros((n_out, size))
+        centre, spread_mm = np.zeros((n_out, n_rules)), np.zeros((n_out, n_rules))
     else:
-        w = np.concatenate([model.weights_lower.T, model.weights_upper.T], axis=1)
-    start = model.with_weights(w[:, :n_rules].T, w[:, n_rules:].T)
+        centre = 0.5 * (model.weights_lower + model.weights_upper).T
+        spread_mm = 0.5 * (model.weights_upper - model.weights_lower).T
+    start = _model_of(model, centre, spread_mm)
     f_lower, f_upper = model.firing_interval(theta)  # (N, M)
     spread = f_upper - f_lower
     f_sum = f_lower.sum(axis=1).tolist()
     step_regressor = _StepRegressor(n_rules, n_out)
     fixed_q = regressors(model, theta, switch_from=start) if fixed_switch_points else None
-    cov = _Covariance(n_out, size, p0, forgetting)
+    cov = _Covariance(n_out, n_rules, p0, forgetting if eq16 == "exponential" else 1.0)
+    spreads = _Spreads(spread_mm, spread_sigmas)
     steps = passes * n_samples
-    history = np.empty((steps + 1, n_out, size))
+    # the weights as the step regressor takes them, (n_out, 2M): [lower, upper] per output
+    w = np.concatenate([centre - spread_mm, centre + spread_mm], axis=1)
+    w_lower, w_upper = w[:, :n_rules], w[:, n_rules:]
+    half = spreads.half_width
+    n_ends = 2 * n_out
+    history = np.empty((steps + 1, n_out, 2 * n_rules))  # w after each sample
     history[0] = w
     max_diag = np.empty((steps, n_out))
     every = rmse_every or n_samples
@@ -186,44 +215,43 @@ def train_ilse(
         else _rmse(start, theta, u)
     )
     rmse, rmse_at = [rmse0], [0]
-    repaired = 0
     repairs = 0
     step = 0
     for _ in range(passes):
         for i in range(n_samples):
             if fixed_q is not None:
-                q = fixed_q[i]
+                q = fixed_q[i].reshape(n_ends, n_rules)
             else:
                 q = step_regressor(f_lower[i], f_upper[i], spread[i], f_sum[i], w)
-            max_diag[step], mended = cov.update(w, q, u[i], forgetting, p_max)
+            # u = g~ . lower / 2 + h~ . upper / 2 = q_c . centre + q_s . half-width
+            q_lower, q_upper = q[0::2], q[1::2]
+            q_c = q_lower + q_upper
+            target = u[i] - np.vecdot(q_upper - q_lower, half)
+            max_diag[step], mended, posterior = cov.update(centre, q_c, target, forgetting, p_max)
             repairs += mended
+            half = spreads.update(q_c, posterior)
+            np.subtract(centre, half, out=w_lower)
+            np.add(centre, half, out=w_upper)
             step += 1
             history[step] = w
             if step % every == 0 and step % n_samples != 0:
-                rmse.append(_rmse(_model_of(model, w), theta, u))
+                rmse.append(_rmse(_model_of(model, centre, half), theta, u))
                 rmse_at.append(step)
-        if repair_intervals:
-            lower, upper = w[:, :n_rules], w[:, n_rules:]
-            crossed = lower > upper
-            repaired += int(crossed.sum())
-            mid = 0.5 * (lower + upper)
-            lower[crossed] = mid[crossed]
-            upper[crossed] = mid[crossed]
-            history[step] = w
-        current = _model_of(model, w)
+        current = _model_of(model, centre, spreads.half_width)
         rmse.append(_rmse(current, theta, u))
         rmse_at.append(step)
     trained = current.with_weights(
         current.weights_lower,
         current.weights_upper,
         training={
-            "method": "ilse",
+            "method": "ilse-centres-residual-spreads",
             "forgetting": forgetting,
+            "eq16": eq16,
             "p0": p0,
             "passes": passes,
+            "spread_sigmas": spread_sigmas,
             "samples": n_samples,
             "rmse_mm": rmse[-1],
-            "repaired_intervals": repaired,
         },
     )
     return IlseResult(
@@ -233,9 +261,32 @@ def train_ilse(
         history[:, :, :n_rules].transpose(0, 2, 1),
         history[:, :, n_rules:].transpose(0, 2, 1),
         max_diag,
-        repaired,
+        spreads.support.T.copy(),
         repairs,
     )
+
+
+class _Spreads:
+    """Half-widths of the rules' intervals: ``sigmas`` times the firing-weighted RMS of the
+    a-posteriori residuals of the samples so far (one per rule and output).
+
+    A sample's weight in rule k is the rule's normalised firing q_c (which sums to 1 over the
+    rules), so ``support`` counts how many samples' worth of data a rule has seen. Every rule
+    fires above zero at every input (RuleGrid's coverage check), so after the first sample
+    every support is positive.
+    """
+
+    def __init__(self, start_mm: np.ndarray, sigmas: float) -> None:
+        self.half_width = start_mm.copy()
+        self.sigmas2 = sigmas * sigmas
+        self.support = np.zeros_like(start_mm)
+        self.squares = np.zeros_like(start_mm)  # sigmas^2 * sum of weight * residual^2
+
+    def update(self, weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        self.support += weight
+        self.squares += weight * (self.sigmas2 * residual * residual)[:, None]
+        np.sqrt(np.divide(self.squares, self.support, out=self.half_width), out=self.half_width)
+        return self.half_width
 
 
 def solve_batch_ls(
@@ -246,26 +297,29 @@ def solve_batch_ls(
     p0: float | None = 100.0,
     switch_from: IT2FNN | None = None,
 ) -> IT2FNN:
-    """Batch least squares for the consequents, for comparison with ILSE.
+    """Batch least squares for the interval centres, with ``model``'s half-widths held.
 
-    Minimises sum ||u - Q w||^2 + ||w||^2 / p0 (the ILSE prior w^0 = 0, P^0 = p0 I; p0=None
-    for plain least squares) with the switch points, and so Q, of ``switch_from``'s weights
-    (default ``model``). Re-taking the switch points from the solution and solving again does
-    not converge in general (the order of the weights keeps changing), so this is one solve.
-    Intervals are returned as solved (not repaired).
+    Minimises sum ||u - Q_c c - Q_s s||^2 + ||c||^2 / p0 (the ILSE prior c^0 = 0, P^0 = p0 I;
+    p0=None for plain least squares) with the switch points, and so Q, of ``switch_from``'s
+    weights (default ``model``). Re-taking the switch points from the solution and solving
+    again does not converge in general (the order of the weights keeps changing), so this is
+    one solve: the reference that ILSE with lambda = 1 and fixed switch points equals.
     """
     theta, _ = as_input_batch(theta_deg, len(model.inputs))
     u = np.asarray(u_mm, dtype=float).reshape(-1, model.n_outputs)
     q = regressors(model, theta, switch_from=switch_from)  # (N, n_out, 2M)
     n_rules = model.n_rules
-    solution = np.empty((model.n_outputs, 2 * n_rules))
+    q_lower, q_upper = q[:, :, :n_rules], q[:, :, n_rules:]
+    half = 0.5 * (model.weights_upper - model.weights_lower).T  # (n_out, M)
+    centre = np.empty((model.n_outputs, n_rules))
     for z in range(model.n_outputs):
-        a = q[:, z, :]
+        a = q_lower[:, z] + q_upper[:, z]
+        target = u[:, z] - (q_upper[:, z] - q_lower[:, z]) @ half[z]
         normal = a.T @ a
         if p0 is not None:
-            normal += np.eye(2 * n_rules) / p0
-        solution[z] = np.linalg.lstsq(normal, a.T @ u[:, z], rcond=None)[0]
-    return model.with_weights(solution[:, :n_rules].T, solution[:, n_rules:].T)
+            normal += np.eye(n_rules) / p0
+        centre[z] = np.linalg.lstsq(normal, a.T @ target, rcond=None)[0]
+    return _model_of(model, centre, half)
 
 
 class _Covariance:
@@ -277,6 +331,8 @@ class _Covariance:
     """
 
     def __init__(self, n_outputs: int, size: int, p0: float, forgetting: float) -> None:
+        """``forgetting``: the lambda P is divided by at every step (1: none)."""
+        self.forgetting = forgetting
         self.c = np.repeat(np.eye(size)[None], n_outputs, axis=0)
         self.a = np.full((n_outputs, size), np.sqrt(p0))
         self.steps = 0
@@ -287,17 +343,21 @@ class _Covariance:
 
     def update(
         self, w: np.ndarray, q: np.ndarray, u: np.ndarray, forgetting: float, p_max: float
-    ) -> tuple[np.ndarray, bool]:
-        """One RLS step of every output (eqs 15-17 with forgetting and the bound).
+    ) -> tuple[np.ndarray, bool, np.ndarray]:
+        """One RLS step of every output (eqs 15-17, with forgetting and the bound when the
+        covariance was made with forgetting < 1).
 
-        ``w`` and ``q`` (n_out, d), ``u`` (n_out,). Returns the largest diagonal of each new P
-        and whether definiteness had to be mended.
+        ``w`` and ``q`` (n_out, d), ``u`` (n_out,); ``forgetting`` is the lambda of gamma
+        (eq 17). Returns the largest diagonal of each new P, whether definiteness had to be
+        mended, and the a-posteriori residuals u - q'w_new (n_out,).
         """
         c, a = self.c, self.a
         c_aq = np.matmul(c, (a * q)[:, :, None])[:, :, 0]
         pq = a * c_aq  # P q
         denominator = forgetting + np.vecdot(q, pq)  # 1 / gamma
-        w += pq * ((u - np.vecdot(q, w)) / denominator)[:, None]
+        gain = (u - np.vecdot(q, w)) / denominator
+        w += pq * gain[:, None]
+        posterior = forgetting * gain  # u - q'w_new = (u - q'w) lambda / (lambda + q'Pq)
         # P - gamma P q q' P as v v' with v = C a q sqrt(gamma): exactly symmetric, since an
         # asymmetric rounding error is never excited and 1/lambda would grow it step by step
         v = c_aq / np.sqrt(denominator)[:, None]
@@ -305,24 +365,25 @@ class _Covariance:
             c_z = c[z]
             c_z -= np.dot(v[z, :, None], v[z, None, :])
         diag = a * a * np.diagonal(c, axis1=1, axis2=2)
-        if forgetting == 1.0:
-            return diag.max(axis=1), False
+        divide = self.forgetting  # 1 for eq 16 as printed: no division, P only shrinks
+        if divide == 1.0:
+            return diag.max(axis=1), False, posterior
         if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
             for z in range(c.shape[0]):
-                p = a[z, :, None] * c[z] * a[z, None, :] / forgetting
+                p = a[z, :, None] * c[z] * a[z, None, :] / divide
                 c[z] = _nearest_definite(p, p_max)
             a[:] = 1.0
-            return np.diagonal(c, axis1=1, axis2=2).max(axis=1), True
+            return np.diagonal(c, axis1=1, axis2=2).max(axis=1), True, posterior
         # P / lambda and the wind-up bound S P S as one congruence D P D:
         # d_i^2 = min(1 / lambda, p_max / P_ii), so no diagonal ends above p_max
-        d2 = np.minimum(1.0 / forgetting, p_max / diag)
+        d2 = np.minimum(1.0 / divide, p_max / diag)
         a *= np.sqrt(d2)
         self.steps += 1
         # keep the factors in range: fold them into c once they pass 1e100
         if self.steps % self.check_every == 0 and a.max() > 1e100:
             c *= a[:, :, None] * a[:, None, :]
             a[:] = 1.0
-        return (d2 * diag).max(axis=1), False
+        return (d2 * diag).max(axis=1), False, posterior
 
 
 def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
@@ -331,9 +392,9 @@ def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
     return (vectors * np.clip(values, p_max * 1e-12, p_max)) @ vectors.T
 
 
-def _model_of(model: IT2FNN, w: np.ndarray) -> IT2FNN:
-    n_rules = model.n_rules
-    return model.with_weights(w[:, :n_rules].T.copy(), w[:, n_rules:].T.copy())
+def _model_of(model: IT2FNN, centre: np.ndarray, half_width: np.ndarray) -> IT2FNN:
+    """The model with intervals centre -+ half_width, both (n_out, M)."""
+    return model.with_weights((centre - half_width).T, (centre + half_width).T)
 
 
 def _rmse(model: IT2FNN, theta: np.ndarray, u: np.ndarray) -> float:

@@ -46,13 +46,25 @@ def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]
     exact = np.array([a.u_level_change_mm for a in used])
     result = train_ilse(paper_model(), theta, u)
     result.model.save(path)
+    model = result.model
+    lower, upper = model.predict_interval(theta)
     return {
         "level": index,
         "tolerance_deg": list(tolerance),
         "pairs": len(used),
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
+        # what the interval weights learned from the data (docs/core.md, "Interval widths")
+        **_widths_mm(model.weights_upper - model.weights_lower, upper - lower),
         "model_path": path,
+    }
+
+
+def _widths_mm(weights: np.ndarray, outputs: np.ndarray) -> dict[str, float]:
+    return {
+        "median_width_mm": float(np.median(weights)),
+        "max_width_mm": float(weights.max()),
+        "median_output_width_mm": float(np.median(outputs)),
     }
 
 
