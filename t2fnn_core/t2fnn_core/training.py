@@ -18,6 +18,13 @@ and q_s = (h~ - g~) / 2, and
   adjustments in its region: wide where the operator's adjustments disagree (sloppier
   operators, noisier readings, payloads that need different corrections at one angle),
   narrow where they agree. s >= 0 at every step, so no interval is ever inverted.
+  A pair's u is what the operator did, not what levels the payload exactly: a sloppy
+  operator stops short, and the fit cannot see that (the rule of thumb makes such data
+  consistent, just wrong). Where the reading at which the adjustment was called level is
+  known (``theta_end_deg``, the bag's end rest), the residual is taken against the exact
+  change instead, u plus the correction the current centres give at that reading (their
+  type-1 reading f(theta_end) - f(0), small angles): the width then covers how far the
+  exact levelling change lies from the centre.
 
 Decisions the paper leaves open:
 
@@ -138,6 +145,7 @@ def train_ilse(
     fixed_switch_points: bool = False,
     rmse_every: int | None = None,
     spread_sigmas: float = 1.0,
+    theta_end_deg: object | None = None,
 ) -> IlseResult:
     """Train the consequent interval weights of ``model`` on (theta, u) pairs: centres by ILSE,
     half-widths from the rules' residual spread (module docstring).
@@ -159,6 +167,9 @@ def train_ilse(
             least-squares solution).
         rmse_every: also take the data-set RMSE every this many samples (default: per pass).
         spread_sigmas: half-width of a rule's interval in residual standard deviations.
+        theta_end_deg: (N, n_inputs) the reading at which each adjustment was called level,
+            if known: the spread then measures how far the exact levelling change, u plus
+            the correction still missing there, lies from the centres (module docstring).
 
     Raises:
         ValueError: on shapes, non-finite data or parameters out of range.
@@ -184,6 +195,14 @@ def train_ilse(
         raise ValueError("initial_weights must be 'zero' or 'model'")
     p_max = p0 if p_max is None else p_max
     n_out, n_rules = model.n_outputs, model.n_rules
+    missing = None  # (N, M): midpoint firing at the stop reading less that at level
+    if theta_end_deg is not None:
+        theta_end, _ = as_input_batch(theta_end_deg, len(model.inputs))
+        if theta_end.shape[0] != n_samples:
+            raise ValueError(f"need {n_samples} theta_end_deg rows, got {theta_end.shape[0]}")
+        missing = _midpoint_firing(model, theta_end) - _midpoint_firing(
+            model, np.zeros((1, len(model.inputs)))
+        )
 
     if initial_weights == "zero":
         centre, spread_mm = np.zeros((n_out, n_rules)), np.zeros((n_out, n_rules))
@@ -229,6 +248,8 @@ def train_ilse(
             target = u[i] - np.vecdot(q_upper - q_lower, half)
             max_diag[step], mended, posterior = cov.update(centre, q_c, target, forgetting, p_max)
             repairs += mended
+            if missing is not None:  # the exact levelling change is u + f(theta_end)
+                posterior = posterior + centre @ missing[i]
             half = spreads.update(q_c, posterior)
             np.subtract(centre, half, out=w_lower)
             np.add(centre, half, out=w_upper)
@@ -390,6 +411,14 @@ def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
     """The covariance (d, d) with its eigenvalues clipped into [p_max * 1e-12, p_max]."""
     values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
     return (vectors * np.clip(values, p_max * 1e-12, p_max)) @ vectors.T
+
+
+def _midpoint_firing(model: IT2FNN, theta: np.ndarray) -> np.ndarray:
+    """Normalised midpoint firing (N, M): with it, centres c give the type-1 reading of the
+    network, f(theta) ~ firing . c, used for the small corrections at stop readings."""
+    f_lower, f_upper = model.firing_interval(theta)
+    mid = f_lower + f_upper
+    return mid / mid.sum(axis=1, keepdims=True)
 
 
 def _model_of(model: IT2FNN, centre: np.ndarray, half_width: np.ndarray) -> IT2FNN:

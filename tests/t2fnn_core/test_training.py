@@ -47,10 +47,18 @@ def test_ilse_with_lambda_one_and_fixed_switch_points_is_regularised_batch_ls() 
     assert np.abs(plain.weights_lower - batch.weights_lower).max() > 1e-6
 
 
-def reference_training(model: IT2FNN, theta, u, lam: float, eq16: str, p0: float = 100.0):
+def midpoint_output(model: IT2FNN, theta: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """sum_k (f_lower + f_upper)_k c_k / sum_k (f_lower + f_upper)_k, per output."""
+    f_lo, f_hi = model.firing_interval(theta)
+    f = (f_lo + f_hi)[0]
+    return centre @ f / f.sum()
+
+
+def reference_training(model: IT2FNN, theta, u, lam: float, eq16: str, theta_end, p0=100.0):
     """The method written out plainly: Karnik-Mendel switch points of the current intervals,
     textbook RLS on explicit covariances for the centres (targets less the half-widths'
-    share), and half-widths = firing-weighted RMS of the explicit a-posteriori residuals."""
+    share), and half-widths = firing-weighted RMS of the explicit a-posteriori residuals
+    against u plus the centres' correction at the stop reading."""
     n_rules, n_out = model.n_rules, model.n_outputs
     f_lo_all, f_hi_all = model.firing_interval(theta)
     centre = 0.5 * (model.weights_lower + model.weights_upper).T
@@ -75,7 +83,9 @@ def reference_training(model: IT2FNN, theta, u, lam: float, eq16: str, p0: float
             cov[z] = cov[z] - gamma * np.outer(pq, pq)
             if eq16 == "exponential":
                 cov[z] = cov[z] / lam
-            residual = target - q_c @ centre[z]
+            missing = midpoint_output(model, theta_end[i : i + 1], centre[z : z + 1])
+            missing -= midpoint_output(model, np.zeros((1, 2)), centre[z : z + 1])
+            residual = target - q_c @ centre[z] + missing[0]
             support[z] += q_c
             squares[z] += q_c * residual**2
         half = np.sqrt(squares / support)
@@ -88,10 +98,18 @@ def test_training_equals_the_method_written_out(eq16: str) -> None:
     equal weights fires high is arbitrary, though the output is not)."""
     model = paper_model()
     theta, u = noisy_data(120, noise_mm=2.0, seed=6)
+    theta_end = np.random.default_rng(7).uniform(-0.5, 0.5, theta.shape)
     result = train_ilse(
-        model, theta, u, forgetting=0.9, eq16=eq16, p_max=np.inf, initial_weights="model"
+        model,
+        theta,
+        u,
+        forgetting=0.9,
+        eq16=eq16,
+        p_max=np.inf,
+        initial_weights="model",
+        theta_end_deg=theta_end,
     )
-    centre, half = reference_training(model, theta, u, 0.9, eq16)
+    centre, half = reference_training(model, theta, u, 0.9, eq16, theta_end)
     np.testing.assert_allclose(result.model.weights_lower, (centre - half).T, atol=1e-8)
     np.testing.assert_allclose(result.model.weights_upper, (centre + half).T, atol=1e-8)
     np.testing.assert_allclose(result.rule_support.sum(axis=0), 120.0, rtol=1e-12)
@@ -142,6 +160,24 @@ def test_widths_carry_the_noise_of_the_data() -> None:
     u = crossed_inverse(theta) + rng.normal(0, 6.0, (492, 2)) * (theta[:, :1] > 0)
     w = widths(train_ilse(paper_model(), theta, u)).reshape(5, 5, 2)  # [theta_x set, theta_y set]
     assert w[3:].min() > 2.5 * w[:2].max()
+
+
+def test_stopping_short_of_level_widens_the_intervals() -> None:
+    """Pairs of an operator who stops short: u misses the exact change by the correction
+    still needed at the stop reading. The fit alone cannot see that (the pairs are
+    consistent); the stop readings make the widths grow with how far from level he stops."""
+    rng = np.random.default_rng(11)
+    theta = rng.uniform(-6, 6, (492, 2))
+    exact = crossed_inverse(theta) + rng.normal(0, 1.0, (492, 2))
+    medians, fit_only = [], []
+    for tolerance_deg in (0.1, 0.5, 1.0):
+        stop = rng.uniform(0, tolerance_deg, theta.shape) * np.sign(theta)  # short of level
+        u = exact - crossed_inverse(stop)  # the operator's change leaves the tilt `stop`
+        result = train_ilse(paper_model(), theta, u, theta_end_deg=stop)
+        medians.append(float(np.median(widths(result))))
+        fit_only.append(float(np.median(widths(train_ilse(paper_model(), theta, u)))))
+    assert medians == sorted(medians) and medians[-1] > 2.0 * medians[0], medians
+    assert all(m >= f for m, f in zip(medians, fit_only, strict=True))
 
 
 def test_the_weight_history_settles() -> None:

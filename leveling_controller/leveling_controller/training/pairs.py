@@ -97,6 +97,7 @@ class Pair:
     theta_deg: tuple[float, float]
     u_mm: tuple[float, float]
     motions: int
+    theta_end_deg: tuple[float, float]  # the head reading at the end rest, where it read level
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,10 @@ class Extraction:
     @property
     def u_mm(self) -> np.ndarray:
         return np.array([p.u_mm for p in self.pairs], float).reshape(-1, 2)
+
+    @property
+    def theta_end_deg(self) -> np.ndarray:
+        return np.array([p.theta_end_deg for p in self.pairs], float).reshape(-1, 2)
 
     @property
     def rejected_total(self) -> int:
@@ -236,7 +241,8 @@ def extract_pairs(
         while seg.followed(j) and not seg.payload_changed(rests[j]):
             j, motions = j + 1, motions + 1  # the same payload: another jog or a trim
         reason = None
-        if not level(seg.head(rests[j])):
+        end = seg.head(rests[j])
+        if not level(end):
             reason = "interrupted" if seg.payload_changed(rests[j]) else "incomplete"
         if reason is None and not settled:
             reason = "unsettled_start"
@@ -254,6 +260,7 @@ def extract_pairs(
                     theta_deg=(float(theta[0]), float(theta[1])),
                     u_mm=(float(u[0]), float(u[1])),
                     motions=motions,
+                    theta_end_deg=(float(end[0]), float(end[1])),  # type: ignore[index]
                 )
             )
         else:
@@ -311,11 +318,13 @@ def write_pairs_csv(path: Path, extraction: Extraction) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(
             ["index", "t_start_s", "t_first_motion_s", "t_end_s",
-             "theta_x_deg", "theta_y_deg", "u_x_mm", "u_y_mm", "motions"]
+             "theta_x_deg", "theta_y_deg", "u_x_mm", "u_y_mm", "motions",
+             "theta_end_x_deg", "theta_end_y_deg"]
         )  # fmt: skip
         for k, pr in enumerate(extraction.pairs):
             w.writerow(
                 [k, f"{pr.t_start_s:.3f}", f"{pr.t_first_motion_s:.3f}", f"{pr.t_end_s:.3f}",
                  f"{pr.theta_deg[0]:.4f}", f"{pr.theta_deg[1]:.4f}",
-                 f"{pr.u_mm[0]:.4f}", f"{pr.u_mm[1]:.4f}", pr.motions]
+                 f"{pr.u_mm[0]:.4f}", f"{pr.u_mm[1]:.4f}", pr.motions,
+                 f"{pr.theta_end_deg[0]:.4f}", f"{pr.theta_end_deg[1]:.4f}"]
             )  # fmt: skip

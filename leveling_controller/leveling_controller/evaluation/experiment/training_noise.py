@@ -4,9 +4,10 @@ The paper's third source of uncertainty is the training data itself, taken from 
 adjustment. Here the operator of the simulated session (leveling_controller.training.manual_session)
 leaves each payload "level" within a tolerance drawn from a range; a wider range gives
 noisier (theta, u) pairs. For each range a session is simulated, the pairs are the
-operator's own read angle and the units' change (what t2fnn-train extracts from the bag,
-taken here from the generator to skip the recording), an IT2FNN is trained by ILSE as in
-the paper, and it and its T1 counterpart run the first start angle eight times.
+operator's own read angle and the units' change, with the reading at which the operator
+called it level (what t2fnn-train extracts from the bag, taken here from the generator to
+skip the recording), an IT2FNN is trained as t2fnn-train does (centres by ILSE, widths from
+the data's spread), and it and its T1 counterpart run the first start angle eight times.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from leveling_controller.training.manual_session import (
     SessionConfig,
     simulate_session,
 )
+from leveling_controller.training.train import interval_stats
 from t2fnn_core import paper_model, train_ilse
 
 from .paper import NETWORKS, across_run_std_deg
@@ -44,10 +46,11 @@ def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]
     theta = np.array([a.theta_read_deg for a in used])
     u = np.array([a.u_change_mm for a in used])
     exact = np.array([a.u_level_change_mm for a in used])
-    result = train_ilse(paper_model(), theta, u)
+    # the reading at which the operator called it level, as t2fnn-train takes from the bag
+    theta_end = np.array([a.final_read_deg for a in used])
+    result = train_ilse(paper_model(), theta, u, theta_end_deg=theta_end)
     result.model.save(path)
-    model = result.model
-    lower, upper = model.predict_interval(theta)
+    widths = interval_stats(result, theta, u)
     return {
         "level": index,
         "tolerance_deg": list(tolerance),
@@ -55,16 +58,8 @@ def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
         # what the interval weights learned from the data (docs/core.md, "Interval widths")
-        **_widths_mm(model.weights_upper - model.weights_lower, upper - lower),
+        **{k: widths[k] for k in ("median_width_mm", "max_width_mm", "median_output_width_mm")},
         "model_path": path,
-    }
-
-
-def _widths_mm(weights: np.ndarray, outputs: np.ndarray) -> dict[str, float]:
-    return {
-        "median_width_mm": float(np.median(weights)),
-        "max_width_mm": float(weights.max()),
-        "median_output_width_mm": float(np.median(outputs)),
     }
 
 
