@@ -180,12 +180,10 @@ def _decode_topic(
         _, layout = parse(datas[first], where)
         same_size = todo[sizes[todo] == sizes[first]]
         size = int(sizes[first])
-        rows = np.frombuffer(b"".join([datas[i] for i in same_size]), np.uint8)
-        rows = rows.reshape(-1, size)
-        match = np.ones(len(same_size), bool)
-        reference = rows[0]
-        for start, stop in layout.structure:
-            match &= (rows[:, start:stop] == reference[start:stop]).all(axis=1)
+        group = datas if len(same_size) == n else [datas[i] for i in same_size]
+        rows = np.frombuffer(b"".join(group), np.uint8).reshape(-1, size)
+        columns = np.concatenate([np.arange(a, b) for a, b in layout.structure])
+        match = (rows[:, columns] == rows[0, columns]).all(axis=1)
         out[same_size[match]] = take(layout, rows[match], where)
         done = np.zeros(n, bool)
         done[same_size[match]] = True
