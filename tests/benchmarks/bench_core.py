@@ -34,28 +34,35 @@ def baseline_predict(model: IT2FNN, theta: np.ndarray) -> np.ndarray:
 
 
 def baseline_ilse(model: IT2FNN, theta: np.ndarray, u: np.ndarray, lam: float = 0.9) -> np.ndarray:
-    """Per-sample ILSE with KM switch points and plain numpy updates (no wind-up guard)."""
+    """The training method per sample in plain numpy: KM switch points of the current
+    intervals, np.outer RLS updates of the centres (eq 16 as printed), residual spreads."""
     n_rules = model.n_rules
-    w = np.zeros((model.n_outputs, 2 * n_rules))
-    cov = [np.eye(2 * n_rules) * 100.0 for _ in range(model.n_outputs)]
+    centre = np.zeros((model.n_outputs, n_rules))
+    half = np.zeros_like(centre)
+    support, squares = np.zeros_like(centre), np.zeros_like(centre)
+    cov = [np.eye(n_rules) * 100.0 for _ in range(model.n_outputs)]
     f_lo_all, f_hi_all = model.firing_interval(theta)
     for i in range(theta.shape[0]):
         f_lo, f_hi = f_lo_all[i], f_hi_all[i]
         for z in range(model.n_outputs):
-            q = np.empty(2 * n_rules)
-            for half, right in ((0, False), (1, True)):
-                weights = w[z, half * n_rules : (half + 1) * n_rules]
+            g = []
+            for weights, right in ((centre[z] - half[z], False), (centre[z] + half[z], True)):
                 _, switch = karnik_mendel(f_lo, f_hi, weights, right=right)
                 order = np.argsort(weights, kind="stable")
                 high = np.zeros(n_rules, bool)
                 high[order[switch:] if right else order[:switch]] = True
-                g = np.where(high, f_hi, f_lo)
-                q[half * n_rules : (half + 1) * n_rules] = 0.5 * g / g.sum()
-            pq = cov[z] @ q
-            gain = 1.0 / (lam + q @ pq)
-            w[z] += gain * pq * (u[i, z] - q @ w[z])
-            cov[z] = (cov[z] - gain * np.outer(pq, pq)) / lam
-    return w
+                f = np.where(high, f_hi, f_lo)
+                g.append(f / f.sum())
+            q_c, q_s = 0.5 * (g[0] + g[1]), 0.5 * (g[1] - g[0])
+            target = u[i, z] - q_s @ half[z]
+            pq = cov[z] @ q_c
+            gain = 1.0 / (lam + q_c @ pq)
+            centre[z] += gain * pq * (target - q_c @ centre[z])
+            cov[z] = cov[z] - gain * np.outer(pq, pq)
+            support[z] += q_c
+            squares[z] += q_c * (target - q_c @ centre[z]) ** 2
+        half = np.sqrt(squares / support)
+    return np.concatenate([centre - half, centre + half], axis=1)
 
 
 def median_us(fn, repeats: int) -> float:
