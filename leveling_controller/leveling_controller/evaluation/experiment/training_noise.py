@@ -32,6 +32,16 @@ TOLERANCES_DEG: tuple[tuple[float, float], ...] = ((0.1, 0.3), (0.3, 0.8), (0.6,
 ADJUSTMENTS = 200
 START_DEG = (5.8, 2.7)
 RUNS = 8
+# what each summary row repeats of its model: the data's noise and what training made of it
+MODEL_KEYS = (
+    "tolerance_deg",
+    "pairs",
+    "pair_noise_rms_mm",
+    "train_rmse_mm",
+    "median_width_mm",
+    "max_width_mm",
+    "median_output_width_mm",
+)
 
 
 def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]:
@@ -58,7 +68,7 @@ def _train(args: tuple[int, tuple[float, float], int, str]) -> dict[str, object]
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
         # what the interval weights learned from the data (docs/core.md, "Interval widths")
-        **{k: widths[k] for k in ("median_width_mm", "max_width_mm", "median_output_width_mm")},
+        **{k: widths[k] for k in MODEL_KEYS[4:]},
         "model_path": path,
     }
 
@@ -102,10 +112,7 @@ def summarise(models: list[dict[str, object]], results: list[RunResult]) -> list
             late = np.concatenate([np.abs(r.true_deg[r.t_s >= 10.0]).ravel() for r in mine])
             rows.append(
                 {
-                    **{
-                        k: m[k]
-                        for k in ("tolerance_deg", "pairs", "pair_noise_rms_mm", "train_rmse_mm")
-                    },
+                    **{k: m[k] for k in MODEL_KEYS},
                     "network": net,
                     "runs": len(mine),
                     "levelled_within_20_s": sum(1 for s in settles if s is not None and s <= 20.0),
