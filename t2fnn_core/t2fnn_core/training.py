@@ -305,7 +305,8 @@ class _Spreads:
 
     def update(self, weight: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self.support += weight
-        self.squares += weight * (self.sigmas2 * residual * residual)[:, None]
+        squared = residual * residual if self.sigmas2 == 1.0 else self.sigmas2 * residual**2
+        self.squares += weight * squared[:, None]
         np.sqrt(np.divide(self.squares, self.support, out=self.half_width), out=self.half_width)
         return self.half_width
 
@@ -354,8 +355,11 @@ class _Covariance:
     def __init__(self, n_outputs: int, size: int, p0: float, forgetting: float) -> None:
         """``forgetting``: the lambda P is divided by at every step (1: none)."""
         self.forgetting = forgetting
-        self.c = np.repeat(np.eye(size)[None], n_outputs, axis=0)
-        self.a = np.full((n_outputs, size), np.sqrt(p0))
+        # without forgetting the factors a never change: keep them 1 and P in c itself
+        self.plain = forgetting == 1.0
+        scale = p0 if self.plain else 1.0
+        self.c = np.repeat(np.eye(size)[None] * scale, n_outputs, axis=0)
+        self.a = np.full((n_outputs, size), 1.0 if self.plain else np.sqrt(p0))
         self.steps = 0
         # a grows by at most lambda^-1/2 a step: look at it often enough that it cannot grow
         # by more than 1e100 between two looks (every 4,370 steps at lambda = 0.9)
@@ -373,8 +377,11 @@ class _Covariance:
         mended, and the a-posteriori residuals u - q'w_new (n_out,).
         """
         c, a = self.c, self.a
-        c_aq = np.matmul(c, (a * q)[:, :, None])[:, :, 0]
-        pq = a * c_aq  # P q
+        if self.plain:  # P = C: eq 16 as printed (or lambda = 1), the paper's path
+            c_aq = pq = np.matmul(c, q[:, :, None])[:, :, 0]
+        else:
+            c_aq = np.matmul(c, (a * q)[:, :, None])[:, :, 0]
+            pq = a * c_aq  # P q
         denominator = forgetting + np.vecdot(q, pq)  # 1 / gamma
         gain = (u - np.vecdot(q, w)) / denominator
         w += pq * gain[:, None]
@@ -385,10 +392,10 @@ class _Covariance:
         for z in range(c.shape[0]):  # a 2-D BLAS outer product is the fastest here
             c_z = c[z]
             c_z -= np.dot(v[z, :, None], v[z, None, :])
+        if self.plain:  # no division: P only shrinks
+            return np.diagonal(c, axis1=1, axis2=2).max(axis=1), False, posterior
         diag = a * a * np.diagonal(c, axis1=1, axis2=2)
-        divide = self.forgetting  # 1 for eq 16 as printed: no division, P only shrinks
-        if divide == 1.0:
-            return diag.max(axis=1), False, posterior
+        divide = self.forgetting
         if diag.min() <= 0.0:  # rounding lost definiteness, and 1/lambda would grow it
             for z in range(c.shape[0]):
                 p = a[z, :, None] * c[z] * a[z, None, :] / divide
