@@ -224,6 +224,16 @@ def test_train_end_to_end_writes_every_output(
     u = np.array([[float(r["u_x_mm"]), float(r["u_y_mm"])] for r in rows])
     rmse = np.sqrt(np.sum((model.predict(theta) - u) ** 2) / len(rows))
     assert rmse == pytest.approx(summary["final_rmse_mm"], rel=1e-3)
+    # the interval figures of the summary are the model's
+    iv, width = summary["intervals"], model.weights_upper - model.weights_lower
+    assert iv["inverted"] == iv["inverted_during_training"] == 0
+    assert iv["collapsed"] == int((width <= 1e-9).sum()) and iv["of"] == 50
+    assert iv["median_width_mm"] == pytest.approx(np.median(width), abs=1e-3)
+    assert iv["max_width_mm"] == pytest.approx(width.max(), abs=1e-3)
+    lower, upper = model.predict_interval(theta)
+    assert iv["median_output_width_mm"] == pytest.approx(np.median(upper - lower), abs=1e-3)
+    ends = np.array([[float(r["theta_end_x_deg"]), float(r["theta_end_y_deg"])] for r in rows])
+    assert np.abs(ends).max() <= 0.5  # where each adjustment read level
     table = (out / "rule_table_ux.md").read_text()
     assert "theta_y PS" in table and table.count("\n| theta_y") == 5
 
@@ -312,6 +322,14 @@ def test_shipped_rule_tables_have_the_papers_sign_pattern(shipped: IT2FNN) -> No
         assert means[0] > means[1] > 10 > abs(means[2]) and -10 > means[3] > means[4]
         # About 10 to 13 mm per degree at +-3 deg, as the paper's ~20 to 48 mm cells there.
         assert 25 < means[1] < 45 and -45 < means[3] < -25
+
+
+def test_shipped_intervals_are_proper_everywhere(shipped: IT2FNN) -> None:
+    """Type-2 in every consequent: no interval inverted or collapsed, widths of the data's
+    scatter (a few mm), not the former drift (up to 155 mm)."""
+    width = shipped.weights_upper - shipped.weights_lower
+    assert np.all(width > 1.0) and width.max() < 30.0
+    assert shipped.metadata["training"]["eq16"] == "printed"
 
 
 @pytest.mark.slow
