@@ -262,23 +262,37 @@ def test_bag_series_equal_rclpy_decoding(small_bag: Path) -> None:
     np.testing.assert_array_equal(np.hstack([joints.pos_m, joints.vel_m_s]), j[:, 1:])
 
 
-def _write_bag_without_angles(path: Path) -> None:
+def _write_bag(path: Path, *, angles: bool, cut_joint_message: int | None = None) -> None:
+    """Five joint states (and angles, if asked); message ``cut_joint_message`` cut short."""
     from mcap_ros2._dynamic import serialize_dynamic
 
     from leveling_controller.bag import schema
     from leveling_controller.bag.topic import Topic
     from leveling_controller.bag.writer import BagWriter
 
-    type_name = "sensor_msgs/msg/JointState"
-    encode = serialize_dynamic(type_name, schema.message_definition(type_name))[type_name]
+    def encoder(type_name: str):
+        return serialize_dynamic(type_name, schema.message_definition(type_name))[type_name]
+
+    joint_type, angle_type = "sensor_msgs/msg/JointState", "geometry_msgs/msg/Vector3Stamped"
     with BagWriter(path) as writer:
-        writer.add_topic(Topic("/rig/joint_states", type_name, (), schema.type_hash(type_name)))
+        writer.add_topic(Topic("/rig/joint_states", joint_type, (), schema.type_hash(joint_type)))
+        if angles:
+            writer.add_topic(
+                Topic("/rig/inclination", angle_type, (), schema.type_hash(angle_type))
+            )
         for k in range(5):
             msg = {"name": ["unit_x", "unit_y"], "position": [0.0, 0.0], "velocity": [0.0, 0.0]}
-            writer.write("/rig/joint_states", encode(msg), k * 10**8, k * 10**8)
+            data = encoder(joint_type)(msg)
+            data = data[:30] if k == cut_joint_message else data
+            writer.write("/rig/joint_states", data, k * 10**8, k * 10**8)
+            if angles:
+                vector = encoder(angle_type)({"vector": {"x": 0.01, "y": 0.0, "z": 0.0}})
+                writer.write("/rig/inclination", vector, k * 10**8, k * 10**8)
 
 
-@pytest.mark.parametrize("case", ["missing", "corrupt", "no_angle_topic", "too_few_pairs"])
+@pytest.mark.parametrize(
+    "case", ["missing", "corrupt", "no_angle_topic", "malformed_message", "too_few_pairs"]
+)
 def test_bad_bags_are_one_line_errors(
     case: str, small_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -290,8 +304,11 @@ def test_bad_bags_are_one_line_errors(
         bag.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 4)
         expected = "cut off"
     elif case == "no_angle_topic":
-        _write_bag_without_angles(bag)
+        _write_bag(bag, angles=False)
         expected = "no angle topic /rig/inclination"
+    elif case == "malformed_message":
+        _write_bag(bag, angles=True, cut_joint_message=3)
+        expected = "/rig/joint_states, message 3: 2 joint names, beyond the message end"
     else:
         bag, extra, expected = (
             small_bag,
