@@ -100,6 +100,17 @@ def joint_bytes() -> list[bytes]:
     return exact + by_rclpy
 
 
+def rclpy_joint_rows(datas: list[bytes]) -> np.ndarray:
+    """[positions, velocities] of JOINTS per message by rclpy (NaN velocities if none)."""
+    rows = []
+    for data in datas:
+        ref = deserialize_message(data, JointState)
+        k = [list(ref.name).index(j) for j in JOINTS]
+        vel = [ref.velocity[i] for i in k] if len(ref.velocity) == len(ref.name) else [np.nan] * 2
+        rows.append([*(ref.position[i] for i in k), *vel])
+    return np.array(rows)
+
+
 def test_field_parsers_equal_rclpy(vector_bytes: list[bytes], joint_bytes: list[bytes]) -> None:
     for data in vector_bytes:
         ref = deserialize_message(data, Vector3Stamped)
@@ -138,14 +149,8 @@ def test_topic_decoders_equal_rclpy_on_mixed_layouts(
 
     joints = joint_bytes + [joint_bytes[5]] * 500
     joints = [joints[i] for i in rng.permutation(len(joints))]
-    rows = []
-    for data in joints:
-        ref = deserialize_message(data, JointState)
-        k = [list(ref.name).index(j) for j in JOINTS]
-        vel = [ref.velocity[i] for i in k] if len(ref.velocity) == len(ref.name) else [np.nan] * 2
-        rows.append([*(ref.position[i] for i in k), *vel])
     decoded = decode_joint_states(joints, JOINTS)
-    np.testing.assert_array_equal(decoded, np.array(rows))
+    np.testing.assert_array_equal(decoded, rclpy_joint_rows(joints))
     assert np.isnan(decoded[:, 2:]).any() and np.isfinite(decoded[:, 2:]).any()
 
 
@@ -189,3 +194,11 @@ def test_malformed_messages_are_clear_errors(data: bytes, message: str) -> None:
     with pytest.raises(CdrError, match=message) as info:
         decode_joint_states([good, good, data], JOINTS, "/rig/joint_states")
     assert "/rig/joint_states, message 2" in str(info.value)
+
+
+def test_a_few_layouts_interleaved(joint_bytes: list[bytes]) -> None:
+    """Groups of one layout each, interleaved (the grouped path; the test above, with a layout
+    per message, ends in the one-by-one path)."""
+    rng = np.random.default_rng(12)
+    joints = [joint_bytes[i] for i in rng.choice([0, 1, 4, 150, 151], 2000)]
+    np.testing.assert_array_equal(decode_joint_states(joints, JOINTS), rclpy_joint_rows(joints))

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 HEADER_BYTES = 4
+# after this many groups of fewer than _SMALL_GROUP messages, decode the rest one by one
+_SMALL_GROUPS, _SMALL_GROUP = 16, 64
 _ENDIAN = {b"\x00\x01": "<", b"\x00\x00": ">"}
 
 
@@ -169,22 +171,34 @@ def _decode_topic(
     what: str,
 ) -> np.ndarray:
     """``take(layout, rows, where)`` -> (n, width) for every group of messages sharing a layout
-    (``where`` names the group's first message for errors)."""
+    (``where`` names the group's first message for errors).
+
+    Each group costs a pass over the messages left; once groups stay small (a topic whose
+    frame_id changes with every message, say) the rest is decoded one message at a time,
+    so no topic costs more than about one parse per message.
+    """
     n = len(datas)
     out = np.empty((n, width))
     sizes = np.fromiter(map(len, datas), dtype=np.int64, count=n)
     todo = np.arange(n)
+    small_groups = 0
     while todo.size:
         first = int(todo[0])
         where = f"{what}, message {first}"
         _, layout = parse(datas[first], where)
-        same_size = todo[sizes[todo] == sizes[first]]
         size = int(sizes[first])
+        if small_groups > _SMALL_GROUPS:
+            row = np.frombuffer(datas[first], np.uint8)[None, :size]
+            out[first] = take(layout, row, where)[0]
+            todo = todo[1:]
+            continue
+        same_size = todo[sizes[todo] == size]
         group = datas if len(same_size) == n else [datas[i] for i in same_size]
         rows = np.frombuffer(b"".join(group), np.uint8).reshape(-1, size)
         columns = np.concatenate([np.arange(a, b) for a, b in layout.structure])
         match = (rows[:, columns] == rows[0, columns]).all(axis=1)
         out[same_size[match]] = take(layout, rows[match], where)
+        small_groups += int(match.sum()) < _SMALL_GROUP
         done = np.zeros(n, bool)
         done[same_size[match]] = True
         todo = todo[~done[todo]]
