@@ -20,7 +20,8 @@ picture):
    motion (a pause of the recorder, the end) or in which the reading jumps (the weights
    were changed: that rest's tail may start the next adjustment). The payload must read
    level there (the head within ``level_deg``); u = unit positions at that rest minus
-   those at the start, in mm.
+   those at the start, in mm, and theta_end = that head (where the payload was called
+   level: training uses it to tell how far from level it was left).
 5. Rejected and counted by reason: ``unsettled_start``, ``no_tilted_start`` (a motion
    from a level payload), ``incomplete`` (not level where the recording breaks off or
    ends), ``interrupted`` (not level when the weights were changed), ``at_stroke`` (a
