@@ -14,7 +14,12 @@ from leveling_controller.training.manual_session import (
     SessionConfig,
     record_session,
 )
-from leveling_controller.training.pairs import AngleSeries, JointSeries, extract_pairs
+from leveling_controller.training.pairs import (
+    AngleSeries,
+    JointSeries,
+    extract_pairs,
+    read_bag_series,
+)
 from leveling_controller.training.train import PAPER_START_ANGLES_DEG, main
 from t2fnn_core import IT2FNN
 
@@ -219,27 +224,75 @@ def test_train_end_to_end_writes_every_output(
     u = np.array([[float(r["u_x_mm"]), float(r["u_y_mm"])] for r in rows])
     rmse = np.sqrt(np.sum((model.predict(theta) - u) ** 2) / len(rows))
     assert rmse == pytest.approx(summary["final_rmse_mm"], rel=1e-3)
+    # the interval figures of the summary are the model's
+    iv, width = summary["intervals"], model.weights_upper - model.weights_lower
+    assert iv["inverted"] == iv["inverted_during_training"] == 0
+    assert iv["collapsed"] == int((width <= 1e-9).sum()) and iv["of"] == 50
+    assert iv["median_width_mm"] == pytest.approx(np.median(width), abs=1e-3)
+    assert iv["max_width_mm"] == pytest.approx(width.max(), abs=1e-3)
+    lower, upper = model.predict_interval(theta)
+    assert iv["median_output_width_mm"] == pytest.approx(np.median(upper - lower), abs=1e-3)
+    ends = np.array([[float(r["theta_end_x_deg"]), float(r["theta_end_y_deg"])] for r in rows])
+    assert np.abs(ends).max() <= 0.5  # where each adjustment read level
     table = (out / "rule_table_ux.md").read_text()
     assert "theta_y PS" in table and table.count("\n| theta_y") == 5
 
 
-def _write_bag_without_angles(path: Path) -> None:
+@pytest.mark.slow
+def test_bag_series_equal_rclpy_decoding(small_bag: Path) -> None:
+    """read_bag_series (raw CDR, decoded a topic at once) gives exactly the series that rclpy's
+    deserialisation of every message gives."""
+    from leveling_controller.bag.reader import BagReader
+
+    angles, joints = read_bag_series(small_bag)
+    ref: dict[str, list] = {"/rig/inclination": [], "/rig/joint_states": []}
+    with BagReader(small_bag) as bag:
+        for m, msg in bag.decoded(list(ref)):
+            t = (m.log_time_ns - bag.start_ns) * 1e-9
+            if m.topic == "/rig/inclination":
+                ref[m.topic].append((t, msg.vector.x, msg.vector.y))
+            else:
+                k = [list(msg.name).index(j) for j in ("unit_x", "unit_y")]
+                row = [msg.position[i] for i in k] + [msg.velocity[i] for i in k]
+                ref[m.topic].append((t, *row))
+    a, j = (np.array(ref[k]) for k in ref)
+    np.testing.assert_array_equal(angles.t_s, a[:, 0])
+    np.testing.assert_array_equal(angles.theta_deg, np.degrees(a[:, 1:]))
+    np.testing.assert_array_equal(joints.t_s, j[:, 0])
+    np.testing.assert_array_equal(np.hstack([joints.pos_m, joints.vel_m_s]), j[:, 1:])
+
+
+def _write_bag(path: Path, *, angles: bool, cut_joint_message: int | None = None) -> None:
+    """Five joint states (and angles, if asked); message ``cut_joint_message`` cut short."""
     from mcap_ros2._dynamic import serialize_dynamic
 
     from leveling_controller.bag import schema
     from leveling_controller.bag.topic import Topic
     from leveling_controller.bag.writer import BagWriter
 
-    type_name = "sensor_msgs/msg/JointState"
-    encode = serialize_dynamic(type_name, schema.message_definition(type_name))[type_name]
+    def encoder(type_name: str):
+        return serialize_dynamic(type_name, schema.message_definition(type_name))[type_name]
+
+    joint_type, angle_type = "sensor_msgs/msg/JointState", "geometry_msgs/msg/Vector3Stamped"
     with BagWriter(path) as writer:
-        writer.add_topic(Topic("/rig/joint_states", type_name, (), schema.type_hash(type_name)))
+        writer.add_topic(Topic("/rig/joint_states", joint_type, (), schema.type_hash(joint_type)))
+        if angles:
+            writer.add_topic(
+                Topic("/rig/inclination", angle_type, (), schema.type_hash(angle_type))
+            )
         for k in range(5):
             msg = {"name": ["unit_x", "unit_y"], "position": [0.0, 0.0], "velocity": [0.0, 0.0]}
-            writer.write("/rig/joint_states", encode(msg), k * 10**8, k * 10**8)
+            data = encoder(joint_type)(msg)
+            data = data[:30] if k == cut_joint_message else data
+            writer.write("/rig/joint_states", data, k * 10**8, k * 10**8)
+            if angles:
+                vector = encoder(angle_type)({"vector": {"x": 0.01, "y": 0.0, "z": 0.0}})
+                writer.write("/rig/inclination", vector, k * 10**8, k * 10**8)
 
 
-@pytest.mark.parametrize("case", ["missing", "corrupt", "no_angle_topic", "too_few_pairs"])
+@pytest.mark.parametrize(
+    "case", ["missing", "corrupt", "no_angle_topic", "malformed_message", "too_few_pairs"]
+)
 def test_bad_bags_are_one_line_errors(
     case: str, small_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -251,8 +304,11 @@ def test_bad_bags_are_one_line_errors(
         bag.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 4)
         expected = "cut off"
     elif case == "no_angle_topic":
-        _write_bag_without_angles(bag)
+        _write_bag(bag, angles=False)
         expected = "no angle topic /rig/inclination"
+    elif case == "malformed_message":
+        _write_bag(bag, angles=True, cut_joint_message=3)
+        expected = "/rig/joint_states, message 3: 2 joint names, beyond the message end"
     else:
         bag, extra, expected = (
             small_bag,
@@ -283,6 +339,14 @@ def test_shipped_rule_tables_have_the_papers_sign_pattern(shipped: IT2FNN) -> No
         assert means[0] > means[1] > 10 > abs(means[2]) and -10 > means[3] > means[4]
         # About 10 to 13 mm per degree at +-3 deg, as the paper's ~20 to 48 mm cells there.
         assert 25 < means[1] < 45 and -45 < means[3] < -25
+
+
+def test_shipped_intervals_are_proper_everywhere(shipped: IT2FNN) -> None:
+    """Type-2 in every consequent: no interval inverted or collapsed, widths of the data's
+    scatter (a few mm), not the former drift (up to 155 mm)."""
+    width = shipped.weights_upper - shipped.weights_lower
+    assert np.all(width > 1.0) and width.max() < 30.0
+    assert shipped.metadata["training"]["eq16"] == "printed"
 
 
 @pytest.mark.slow

@@ -20,7 +20,8 @@ picture):
    motion (a pause of the recorder, the end) or in which the reading jumps (the weights
    were changed: that rest's tail may start the next adjustment). The payload must read
    level there (the head within ``level_deg``); u = unit positions at that rest minus
-   those at the start, in mm.
+   those at the start, in mm, and theta_end = that head (where the payload was called
+   level: training uses it to tell how far from level it was left).
 5. Rejected and counted by reason: ``unsettled_start``, ``no_tilted_start`` (a motion
    from a level payload), ``incomplete`` (not level where the recording breaks off or
    ends), ``interrupted`` (not level when the weights were changed), ``at_stroke`` (a
@@ -34,7 +35,6 @@ import csv
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -100,6 +100,7 @@ class Pair:
     theta_deg: tuple[float, float]
     u_mm: tuple[float, float]
     motions: int
+    theta_end_deg: tuple[float, float]  # the head reading at the end rest, where it read level
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,10 @@ class Extraction:
     @property
     def u_mm(self) -> np.ndarray:
         return np.array([p.u_mm for p in self.pairs], float).reshape(-1, 2)
+
+    @property
+    def theta_end_deg(self) -> np.ndarray:
+        return np.array([p.theta_end_deg for p in self.pairs], float).reshape(-1, 2)
 
     @property
     def rejected_total(self) -> int:
@@ -239,7 +244,8 @@ def extract_pairs(
         while seg.followed(j) and not seg.payload_changed(rests[j]):
             j, motions = j + 1, motions + 1  # the same payload: another jog or a trim
         reason = None
-        if not level(seg.head(rests[j])):
+        end = seg.head(rests[j])
+        if not level(end):
             reason = "interrupted" if seg.payload_changed(rests[j]) else "incomplete"
         if reason is None and not settled:
             reason = "unsettled_start"
@@ -257,6 +263,7 @@ def extract_pairs(
                     theta_deg=(float(theta[0]), float(theta[1])),
                     u_mm=(float(u[0]), float(u[1])),
                     motions=motions,
+                    theta_end_deg=(float(end[0]), float(end[1])),  # type: ignore[index]
                 )
             )
         else:
@@ -271,14 +278,16 @@ def read_bag_series(
 ) -> tuple[AngleSeries, JointSeries]:
     """Angle and joint-state series of a bag, times in s from the bag's first message.
 
-    Log times are used for both topics: one recorder clock orders them consistently.
+    Log times are used for both topics: one recorder clock orders them consistently. Only
+    these two topics are read, as raw CDR, and each is decoded at once (training.cdr).
 
     Raises:
         BagError: the bag cannot be read.
         PairsError: a topic is missing or its messages are not what the rig publishes.
     """
-    from leveling_controller.bag.errors import BagError
     from leveling_controller.bag.reader import BagReader
+
+    from .cdr import CdrError, decode_joint_states, decode_vector3_stamped
 
     with BagReader(path) as bag:
         for topic, kind, wanted in (
@@ -290,40 +299,20 @@ def read_bag_series(
             if bag.topics[topic].type != wanted:
                 raise PairsError(f"{path}: {topic} is {bag.topics[topic].type}, expected {wanted}")
         t0 = bag.start_ns
-        at, theta, jt, joint_rows = [], [], [], []
-        try:
-            for m, msg in bag.decoded([angle_topic, joint_topic]):
-                t = (m.log_time_ns - t0) * 1e-9
-                if m.topic == angle_topic:
-                    at.append(t)
-                    theta.append((msg.vector.x, msg.vector.y))
-                else:
-                    jt.append(t)
-                    joint_rows.append(_joint_row(msg, path, joint_topic))
-        except (BagError, PairsError):
-            raise
-        except Exception as exc:  # the CDR of a damaged message: whatever the decoder raises
-            raise PairsError(f"{path}: a message cannot be decoded ({exc})") from None
+        times: dict[str, list[int]] = {angle_topic: [], joint_topic: []}
+        datas: dict[str, list[bytes]] = {angle_topic: [], joint_topic: []}
+        for m in bag.messages([angle_topic, joint_topic]):
+            times[m.topic].append(m.log_time_ns)
+            datas[m.topic].append(m.data)
+    at, jt = ((np.array(times[k], np.int64) - t0) * 1e-9 for k in (angle_topic, joint_topic))
     if len(at) < 2 or len(jt) < 2:
         raise PairsError(f"{path}: too few messages on {angle_topic} or {joint_topic}")
-    angles = AngleSeries(np.array(at), np.degrees(np.array(theta)))
-    rows = np.array(joint_rows, float)
-    joints = JointSeries(np.array(jt), rows[:, :2], rows[:, 2:])
-    return angles, joints
-
-
-def _joint_row(msg: Any, path: Path, topic: str) -> list[float]:
-    """[pos_x, pos_y, vel_x, vel_y] of one JointState; velocities NaN when it has none."""
-    names = list(msg.name)
     try:
-        k = (names.index(JOINT_NAMES[0]), names.index(JOINT_NAMES[1]))
-        pos = [msg.position[k[0]], msg.position[k[1]]]
-    except (ValueError, IndexError):
-        raise PairsError(
-            f"{path}: {topic} has names {names}, need {' and '.join(JOINT_NAMES)}"
-        ) from None
-    vel = [msg.velocity[i] for i in k] if len(msg.velocity) == len(names) else [np.nan] * 2
-    return [*pos, *vel]
+        theta_rad = decode_vector3_stamped(datas[angle_topic], angle_topic)[:, :2]
+        rows = decode_joint_states(datas[joint_topic], JOINT_NAMES, joint_topic)
+    except CdrError as exc:
+        raise PairsError(f"{path}: {exc}") from None
+    return AngleSeries(at, np.degrees(theta_rad)), JointSeries(jt, rows[:, :2], rows[:, 2:])
 
 
 def write_pairs_csv(path: Path, extraction: Extraction) -> None:
@@ -332,11 +321,13 @@ def write_pairs_csv(path: Path, extraction: Extraction) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(
             ["index", "t_start_s", "t_first_motion_s", "t_end_s",
-             "theta_x_deg", "theta_y_deg", "u_x_mm", "u_y_mm", "motions"]
+             "theta_x_deg", "theta_y_deg", "u_x_mm", "u_y_mm", "motions",
+             "theta_end_x_deg", "theta_end_y_deg"]
         )  # fmt: skip
         for k, pr in enumerate(extraction.pairs):
             w.writerow(
                 [k, f"{pr.t_start_s:.3f}", f"{pr.t_first_motion_s:.3f}", f"{pr.t_end_s:.3f}",
                  f"{pr.theta_deg[0]:.4f}", f"{pr.theta_deg[1]:.4f}",
-                 f"{pr.u_mm[0]:.4f}", f"{pr.u_mm[1]:.4f}", pr.motions]
+                 f"{pr.u_mm[0]:.4f}", f"{pr.u_mm[1]:.4f}", pr.motions,
+                 f"{pr.theta_end_deg[0]:.4f}", f"{pr.theta_end_deg[1]:.4f}"]
             )  # fmt: skip

@@ -3,9 +3,10 @@
 The paper's third source of uncertainty is the training data itself, taken from manual
 adjustment. Here the operator of the simulated session (leveling_controller.training.manual_session)
 leaves each payload "level" within a tolerance drawn from a range; a wider range gives
-noisier (theta, u) pairs. The pairs are the operator's own read angle and the units' change
-(what t2fnn-train extracts from the bag, taken here from the generator to skip the
-recording), and an IT2FNN is trained on them by ILSE as in the paper. The study's
+noisier (theta, u) pairs. The pairs are the operator's own read angle and the units' change,
+with the reading at which the operator called it level (what t2fnn-train extracts from the
+bag, taken here from the generator to skip the recording), and an IT2FNN is trained as
+t2fnn-train does (centres by ILSE, widths from the data's spread). The study's
 training-data factor (`operator_tolerance_deg`) runs these models and their T1 counterparts.
 """
 
@@ -18,6 +19,7 @@ from leveling_controller.training.manual_session import (
     SessionConfig,
     simulate_session,
 )
+from leveling_controller.training.train import interval_stats
 from t2fnn_core import paper_model, train_ilse
 
 
@@ -35,8 +37,11 @@ def train_operator_model(
     theta = np.array([a.theta_read_deg for a in used])
     u = np.array([a.u_change_mm for a in used])
     exact = np.array([a.u_level_change_mm for a in used])
-    result = train_ilse(paper_model(), theta, u)
+    # the reading at which the operator called it level, as t2fnn-train takes from the bag
+    theta_end = np.array([a.final_read_deg for a in used])
+    result = train_ilse(paper_model(), theta, u, theta_end_deg=theta_end)
     result.model.save(path)
+    widths = interval_stats(result, theta, u)
     return {
         "tolerance_deg": list(tolerance_deg),
         "session_seed": seed,
@@ -44,5 +49,7 @@ def train_operator_model(
         "pairs": len(used),
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
+        # what the interval weights learned from the data (docs/core.md, "Interval widths")
+        **{k: widths[k] for k in ("median_width_mm", "max_width_mm", "median_output_width_mm")},
         "model_path": path,
     }
