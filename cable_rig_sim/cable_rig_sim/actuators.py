@@ -1,19 +1,20 @@
-"""Linear motion units: a time-optimal position loop under speed and acceleration limits."""
+"""Linear motion units: a time-optimal position loop under speed and acceleration limits,
+and the play (backlash) of the lead screw between the motor and the slider."""
 
 from __future__ import annotations
 
-import math
+import numpy as np
 
 
 def unit_step(
-    pos_m: float,
-    vel_m_s: float,
-    target_m: float,
+    pos_m: np.ndarray | float,
+    vel_m_s: np.ndarray | float,
+    target_m: np.ndarray | float,
     dt_s: float,
-    speed_limit_m_s: float,
-    accel_limit_m_s2: float,
-) -> tuple[float, float]:
-    """Advance one unit by one step; returns the new (position, velocity).
+    speed_limit_m_s: np.ndarray | float,
+    accel_limit_m_s2: np.ndarray | float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Advance units by one step, elementwise over arrays; returns new (position, velocity).
 
     The velocity is held over the step (position += v * dt). The commanded speed is the
     largest one from which braking at the acceleration limit, one step at a time, still
@@ -22,18 +23,32 @@ def unit_step(
     exceeds either limit. Only a reversal while moving can carry it past a new target by
     the unavoidable braking distance v^2/(2a) (0.5 mm at the default limits).
     """
-    err = target_m - pos_m
-    dv = accel_limit_m_s2 * dt_s
-    dist = abs(err)
-    if dist < 1e-12 and abs(vel_m_s) <= dv * (1.0 + 1e-9):  # arrived (1 pm): no dither
-        return target_m, 0.0
-    n_brake = 0.5 * (math.sqrt(1.0 + 8.0 * dist / (dv * dt_s)) - 1.0)
-    speed = min(speed_limit_m_s, dv * n_brake, dist / dt_s)
-    desired = math.copysign(speed, err)
-    vel = min(max(desired, vel_m_s - dv), vel_m_s + dv)
+    pos, vel, target = (np.asarray(v, dtype=float) for v in (pos_m, vel_m_s, target_m))
+    vmax = np.asarray(speed_limit_m_s, dtype=float)
+    err = target - pos
+    dv = np.asarray(accel_limit_m_s2, dtype=float) * dt_s
+    dist = np.abs(err)
+    arrived = (dist < 1e-12) & (np.abs(vel) <= dv * (1.0 + 1e-9))  # 1 pm: no dither
+    n_brake = 0.5 * (np.sqrt(1.0 + 8.0 * dist / (dv * dt_s)) - 1.0)
+    speed = np.minimum(np.minimum(vmax, dv * n_brake), dist / dt_s)
+    desired = np.copysign(speed, err)
+    new_vel = np.minimum(np.maximum(desired, vel - dv), vel + dv)
     # Rounding can leave |vel| a hair above the limit; the limit is a hard cap.
-    vel = min(max(vel, -speed_limit_m_s), speed_limit_m_s)
-    new_pos = pos_m + vel * dt_s
-    if (target_m - new_pos) * err < 0.0:  # only by rounding: the rule never aims past it
-        new_pos = target_m
-    return new_pos, vel
+    new_vel = np.minimum(np.maximum(new_vel, -vmax), vmax)
+    new_pos = pos + new_vel * dt_s
+    # Only by rounding: the rule never aims past the target.
+    new_pos = np.where((target - new_pos) * err < 0.0, target, new_pos)
+    return np.where(arrived, target, new_pos), np.where(arrived, 0.0, new_vel)
+
+
+def backlash(slider_m: np.ndarray, motor_m: np.ndarray, play_m: np.ndarray) -> np.ndarray:
+    """Slider positions after the motor moved to ``motor_m``: the play operator.
+
+    A lead-screw nut has a gap of ``play_m`` between its flanks. Friction (the slider is
+    clamped to a loaded cable) holds the slider where it is until the screw takes up the
+    gap and pushes it, so the slider stays within +-play/2 of the motor's position and only
+    moves when pushed. A reversal therefore turns the motor through the whole play before
+    the slider (and the payload) moves.
+    """
+    half = 0.5 * play_m
+    return np.minimum(np.maximum(slider_m, motor_m - half), motor_m + half)

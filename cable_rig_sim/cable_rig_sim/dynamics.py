@@ -19,67 +19,81 @@ The system is integrated exactly (matrix exponential) with the input w linear ov
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from cable_rig_sim.params import RigParams
-from cable_rig_sim.statics import point_masses, solve_statics, total_mass_kg
+from cable_rig_sim.statics import Bridle, point_masses, solve_bridle, total_mass_kg
 
 _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 @dataclass(frozen=True)
 class BodyModel:
-    """Linear model matrices of one payload configuration, linearised with units at 0."""
+    """Linear model matrices of N payload configurations (leading N axis), units at 0."""
 
-    mass_kg: float
-    inertia_kg_m2: np.ndarray  # (2, 2) about G, axes body x, y
-    hook_above_cog_m: float  # l = |h - G|
-    mass_matrix: np.ndarray  # (4, 4)
-    stiffness: np.ndarray  # (4, 4)
-    damping: np.ndarray  # (4, 4)
-    mode_frequencies_hz: np.ndarray  # (4,) ascending: sway, sway, rocking, rocking
-    mode_shapes: np.ndarray  # (4, 4) mass-normalised columns
+    mass_kg: np.ndarray  # (N,)
+    inertia_kg_m2: np.ndarray  # (N, 2, 2) about G, axes body x, y
+    hook_above_cog_m: np.ndarray  # (N,) l = |h - G|
+    mass_matrix: np.ndarray  # (N, 4, 4)
+    stiffness: np.ndarray  # (N, 4, 4)
+    damping: np.ndarray  # (N, 4, 4)
+    mode_frequencies_hz: np.ndarray  # (N, 4) ascending: sway, sway, rocking, rocking
+    mode_shapes: np.ndarray  # (N, 4, 4) mass-normalised columns
+
+    def row(self, i: int) -> BodyModel:
+        """The model of row i alone, without the leading axis."""
+        return BodyModel(*(getattr(self, f.name)[i] for f in fields(self)))
 
 
-def build_body_model(p: RigParams, cog_offset_m: tuple[float, float, float]) -> BodyModel:
-    """Mass, stiffness and damping of the hanging load for the given payload CoG."""
-    zero = np.zeros(2)
-    pose = solve_statics(p, zero, cog_offset_m)
-    g_m = pose.cog_m[0]
-    length = float(np.linalg.norm(pose.hook_m[0] - g_m))
-    m = total_mass_kg(p)
-    masses, pos = point_masses(p, cog_offset_m, zero)
-    rel = pos[0] - g_m  # (K, 3) about the combined CoG
-    rx, ry = p.payload_gyration_radius_m
-    inertia = np.diag([p.payload_mass_kg * rx**2, p.payload_mass_kg * ry**2])
-    x, y, z = rel[:, 0], rel[:, 1], rel[:, 2]
-    # Parallel-axis terms of all point masses (the payload's own CoG included).
-    inertia += np.array(
-        [
-            [np.sum(masses * (y**2 + z**2)), -np.sum(masses * x * y)],
-            [-np.sum(masses * x * y), np.sum(masses * (x**2 + z**2))],
-        ]
-    )
-    mass_matrix = np.zeros((4, 4))
-    mass_matrix[:2, :2] = m * np.eye(2)
-    mass_matrix[2:, 2:] = inertia
-    k_rope = m * p.gravity_m_s2 / p.rope_length_m
-    k_body = m * p.gravity_m_s2 * length
-    stiffness = np.block(
-        [
-            [k_rope * np.eye(2), -k_rope * length * _Q],
-            [-k_rope * length * _Q.T, (k_rope * length**2 + k_body) * np.eye(2)],
-        ]
-    )
-    chol = np.linalg.cholesky(mass_matrix)
-    chol_inv = np.linalg.inv(chol)
-    lam, vec = np.linalg.eigh(chol_inv @ stiffness @ chol_inv.T)
+def build_body_models(
+    params: Sequence[RigParams], cog_offsets_m: np.ndarray, bridle: Bridle
+) -> BodyModel:
+    """Mass, stiffness and damping of N hanging loads: params[i] with payload CoG row i.
+
+    ``bridle`` is ``Bridle.of(params, cog_offsets_m)`` (passed in: the caller has it).
+    """
+    n = len(params)
+    pose = solve_bridle(bridle, np.zeros((n, 2)))
+    g_m = pose.cog_m
+    length = np.linalg.norm(pose.hook_m - g_m, axis=1)
+    m = np.array([total_mass_kg(p) for p in params])
+    grav = np.array([p.gravity_m_s2 for p in params])
+    rope = np.array([p.rope_length_m for p in params])
+    inertia = np.zeros((n, 2, 2))
+    for i, p in enumerate(params):
+        cog = tuple(float(c) for c in cog_offsets_m[i])
+        masses, pos = point_masses(p, cog, np.zeros(2))  # type: ignore[arg-type]
+        x, y, z = (pos[0] - g_m[i]).T  # about the combined CoG
+        rx, ry = p.payload_gyration_radius_m
+        # Own radii of gyration plus the parallel-axis terms of all point masses.
+        inertia[i] = np.diag([p.payload_mass_kg * rx**2, p.payload_mass_kg * ry**2]) + np.array(
+            [
+                [np.sum(masses * (y**2 + z**2)), -np.sum(masses * x * y)],
+                [-np.sum(masses * x * y), np.sum(masses * (x**2 + z**2))],
+            ]
+        )
+    mass_matrix = np.zeros((n, 4, 4))
+    mass_matrix[:, :2, :2] = m[:, None, None] * np.eye(2)
+    mass_matrix[:, 2:, 2:] = inertia
+    k_rope = (m * grav / rope)[:, None, None]
+    k_body = (m * grav * length)[:, None, None]
+    ell = length[:, None, None]
+    stiffness = np.zeros((n, 4, 4))
+    stiffness[:, :2, :2] = k_rope * np.eye(2)
+    stiffness[:, :2, 2:] = -k_rope * ell * _Q
+    stiffness[:, 2:, :2] = -k_rope * ell * _Q.T
+    stiffness[:, 2:, 2:] = (k_rope * ell**2 + k_body) * np.eye(2)
+    chol_inv = np.linalg.inv(np.linalg.cholesky(mass_matrix))
+    chol_inv_t = np.swapaxes(chol_inv, 1, 2)
+    lam, vec = np.linalg.eigh(chol_inv @ stiffness @ chol_inv_t)
     omega = np.sqrt(lam)
-    shapes = chol_inv.T @ vec  # Phi^T M Phi = I
-    zeta = np.array([p.sway_damping_ratio] * 2 + [p.rocking_damping_ratio] * 2)
-    damping = mass_matrix @ shapes @ np.diag(2.0 * zeta * omega) @ shapes.T @ mass_matrix
+    shapes = chol_inv_t @ vec  # Phi^T M Phi = I
+    zeta = np.array([[p.sway_damping_ratio] * 2 + [p.rocking_damping_ratio] * 2 for p in params])
+    modal = (2.0 * zeta * omega)[:, :, None] * np.eye(4)
+    damping = mass_matrix @ shapes @ modal @ np.swapaxes(shapes, 1, 2) @ mass_matrix
     return BodyModel(
         mass_kg=m,
         inertia_kg_m2=inertia,
@@ -92,60 +106,77 @@ def build_body_model(p: RigParams, cog_offset_m: tuple[float, float, float]) -> 
     )
 
 
+def build_body_model(p: RigParams, cog_offset_m: tuple[float, float, float]) -> BodyModel:
+    """The model of one payload configuration (no leading axis)."""
+    cogs = np.asarray([cog_offset_m], float)
+    return build_body_models([p], cogs, Bridle.of([p], cogs)).row(0)
+
+
 @dataclass(frozen=True)
 class Discretisation:
-    """x[k+1] = phi x[k] + gamma_w w[k] + gamma_dw (w[k+1] - w[k]) + gamma_f f[k]."""
+    """x[k+1] = phi x[k] + gamma_w w[k] + gamma_dw (w[k+1] - w[k]) + gamma_f f[k], per row."""
 
-    phi: np.ndarray  # (8, 8)
-    gamma_w: np.ndarray  # (8, 2)
-    gamma_dw: np.ndarray  # (8, 2)
-    gamma_f: np.ndarray  # (8, 2) horizontal force on G, held over the step
-    accel: np.ndarray  # (4, 10): q'' = accel @ [x, w] (without the random force)
-    accel_f: np.ndarray  # (4, 2)
+    phi: np.ndarray  # (N, 8, 8)
+    gamma_w: np.ndarray  # (N, 8, 2)
+    gamma_dw: np.ndarray  # (N, 8, 2)
+    gamma_f: np.ndarray  # (N, 8, 2) horizontal force on G, held over the step
+    accel: np.ndarray  # (N, 4, 10): q'' = accel @ [x, w] (without the random force)
+    accel_f: np.ndarray  # (N, 4, 2)
+
+
+def continuous(model: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x' = a x + b_w w + b_f f for x = [q, q'] (N, 8): a (N, 8, 8), b_w, b_f (N, 8, 2)."""
+    n = model.mass_matrix.shape[0]
+    m_inv = np.linalg.inv(model.mass_matrix)
+    a = np.zeros((n, 8, 8))
+    a[:, :4, 4:] = np.eye(4)
+    a[:, 4:, :4] = -m_inv @ model.stiffness
+    a[:, 4:, 4:] = -m_inv @ model.damping
+    b_w = np.zeros((n, 8, 2))
+    b_w[:, 4:] = m_inv @ model.stiffness[:, :, 2:]  # K E w, E selects the rotation rows
+    b_f = np.zeros((n, 8, 2))
+    b_f[:, 4:] = m_inv[:, :, :2]
+    return a, b_w, b_f
 
 
 def discretise(model: BodyModel, dt_s: float) -> Discretisation:
     """Exact discretisation with first-order hold on w and zero-order hold on the force."""
-    m_inv = np.linalg.inv(model.mass_matrix)
-    a = np.zeros((8, 8))
-    a[:4, 4:] = np.eye(4)
-    a[4:, :4] = -m_inv @ model.stiffness
-    a[4:, 4:] = -m_inv @ model.damping
-    b_w = np.zeros((8, 2))
-    b_w[4:] = m_inv @ model.stiffness[:, 2:]  # K E w, E selects the rotation rows
-    b_f = np.zeros((8, 2))
-    b_f[4:] = m_inv[:, :2]
+    a, b_w, b_f = continuous(model)
+    n = a.shape[0]
     # Augmented state [x, w, dw/dt*dt, f]: w ramps by dw over the step, f is constant.
-    aug = np.zeros((14, 14))
-    aug[:8, :8] = a * dt_s
-    aug[:8, 8:10] = b_w * dt_s
-    aug[8:10, 10:12] = np.eye(2)
-    aug[:8, 12:14] = b_f * dt_s
+    aug = np.zeros((n, 14, 14))
+    aug[:, :8, :8] = a * dt_s
+    aug[:, :8, 8:10] = b_w * dt_s
+    aug[:, 8:10, 10:12] = np.eye(2)
+    aug[:, :8, 12:14] = b_f * dt_s
     e = expm(aug)
     return Discretisation(
-        phi=e[:8, :8],
-        gamma_w=e[:8, 8:10],
-        gamma_dw=e[:8, 10:12],
-        gamma_f=e[:8, 12:14],
-        accel=np.hstack([a[4:], b_w[4:]]),
-        accel_f=b_f[4:],
+        phi=e[:, :8, :8],
+        gamma_w=e[:, :8, 8:10],
+        gamma_dw=e[:, :8, 10:12],
+        gamma_f=e[:, :8, 12:14],
+        accel=np.concatenate([a[:, 4:], b_w[:, 4:]], axis=2),
+        accel_f=b_f[:, 4:],
     )
 
 
 def expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a Taylor series (numpy only).
+    """Matrix exponential of a stack (N, n, n) by scaling and squaring with a Taylor series.
 
     The matrices here are small (14 x 14) with a norm well below 1 after scaling, where
-    18 Taylor terms are exact to double precision.
+    18 Taylor terms are exact to double precision. Each matrix gets its own number of
+    squarings, so a row's result does not depend on the others in the stack.
     """
-    norm = float(np.max(np.sum(np.abs(a), axis=1)))
-    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    scaled = a / (2.0**squarings)
-    result = np.eye(a.shape[0])
-    term = np.eye(a.shape[0])
+    norm = np.max(np.sum(np.abs(a), axis=2), axis=1)
+    squarings = np.where(norm > 0.5, np.ceil(np.log2(np.maximum(norm, 0.5) / 0.5)), 0.0).astype(int)
+    scaled = a / (2.0**squarings)[:, None, None]
+    eye = np.broadcast_to(np.eye(a.shape[1]), a.shape)
+    result = eye.copy()
+    term = eye.copy()
     for k in range(1, 19):
         term = term @ scaled / k
         result = result + term
-    for _ in range(squarings):
-        result = result @ result
+    for s in range(int(squarings.max(initial=0))):
+        more = squarings > s
+        result[more] = result[more] @ result[more]
     return result

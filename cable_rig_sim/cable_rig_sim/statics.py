@@ -9,7 +9,8 @@ payload, so that stepping only interpolates.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -82,6 +83,83 @@ def combined_cog_m(
     return np.einsum("k,nkj->nj", m, r) / m.sum()
 
 
+@dataclass(frozen=True)
+class Bridle:
+    """What the statics of N rigs need, one row each: geometry, legs, load and its CoG.
+
+    Rows may differ in anything (payload, weights, geometry), so many payloads solve as
+    one vectorised problem instead of one table per payload.
+    """
+
+    corners_m: np.ndarray  # (N, 4, 3) leg anchors A, B, C, D
+    e1: np.ndarray  # (N, 3) diagonal of unit x
+    e2: np.ndarray  # (N, 3) diagonal of unit y
+    rest_length_m: np.ndarray  # (N,) L0
+    stiffness_n_per_m: np.ndarray  # (N,) k
+    weight_n: np.ndarray  # (N,) W
+    cog_at_zero_m: np.ndarray  # (N, 3) combined CoG with both units at 0
+    slider_share: np.ndarray  # (N,) slider mass / total mass: G moves by -share * u_k e_k
+
+    @classmethod
+    def of(cls, params: Sequence[RigParams], cog_offsets_m: np.ndarray) -> Bridle:
+        """Rows for each RigParams with its payload CoG (N, 3)."""
+        zero = np.zeros(2)
+        rows = [
+            (
+                corners_m(p),
+                *diagonals(p),
+                p.leg_rest_length_m,
+                p.leg_stiffness_n_per_m,
+                total_mass_kg(p) * p.gravity_m_s2,
+                combined_cog_m(p, tuple(c), zero)[0],
+                p.slider_mass_kg / total_mass_kg(p),
+            )
+            for p, c in zip(params, np.asarray(cog_offsets_m, float), strict=True)
+        ]
+        return cls(*(np.array(col, dtype=float) for col in zip(*rows, strict=True)))
+
+    def take(self, rows: np.ndarray) -> Bridle:
+        """The bridles of the given rows (an index array)."""
+        return Bridle(*(getattr(self, f.name)[rows] for f in fields(self)))
+
+    def lengths_m(self, u: np.ndarray) -> np.ndarray:
+        """Unstretched leg lengths (N, 4): l_A = L0 - u_x, l_B = L0 - u_y, l_C, l_D = L0 + u."""
+        l0 = self.rest_length_m[:, None]
+        return l0 + np.stack([-u[:, 0], -u[:, 1], u[:, 0], u[:, 1]], axis=1)
+
+    def cog_m(self, u: np.ndarray) -> np.ndarray:
+        """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
+        shift = u[:, :1] * self.e1 + u[:, 1:2] * self.e2
+        return self.cog_at_zero_m - self.slider_share[:, None] * shift
+
+
+def _gradient_hessian(
+    b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient (N, 3) and Hessian (N, 3, 3) of the energy in the hook position h."""
+    k = b.stiffness_n_per_m[:, None]
+    diff = h[:, None, :] - b.corners_m  # (N, 4, 3)
+    r = np.sqrt(np.einsum("nij,nij->ni", diff, diff))
+    stretch = np.maximum(r - lengths, 0.0)
+    # Tension-only: a slack leg (stretch 0) adds nothing; a taut one pulls with k * stretch
+    # along e = diff / r and has the Hessian k ((1 - l/r) I + l/r e e^T).
+    taut = stretch > 0.0
+    ratio = np.where(taut, lengths / r, 0.0)
+    hg = h - g
+    rho2 = np.einsum("ni,ni->n", hg, hg)
+    pull = b.weight_n / np.sqrt(rho2)  # W / rho
+    grad = np.einsum("ni,nij->nj", k * stretch / r, diff) - pull[:, None] * hg
+    scaled = diff * (k * ratio / (r * r))[..., None]
+    hess = np.einsum("nij,nik->njk", scaled, diff)
+    iso = np.sum(k * (taut - ratio), axis=1) - pull
+    hess[:, _DIAG, _DIAG] += iso[:, None]
+    hess += (pull / rho2)[:, None, None] * (hg[:, :, None] * hg[:, None, :])
+    return grad, hess
+
+
+_DIAG = np.arange(3)
+
+
 def solve_statics(
     p: RigParams, unit_pos_m: np.ndarray, cog_offset_m: tuple[float, float, float] | None = None
 ) -> StaticPose:
@@ -97,38 +175,35 @@ def solve_statics(
     """
     cog = p.cog_offset_m if cog_offset_m is None else cog_offset_m
     u = np.atleast_2d(np.asarray(unit_pos_m, float))
+    one = Bridle.of([p], np.asarray([cog], float))
+    return solve_bridle(one.take(np.zeros(len(u), dtype=int)), u)
+
+
+def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> StaticPose:
+    """Equilibrium of row i of ``b`` at unit positions u[i] (N, 2), from any start.
+
+    Modified Newton with a backtracking line search: away from the solution (too few taut
+    legs) the Hessian can be indefinite, and flooring its eigenvalues keeps every step a
+    descent direction. ``h0`` (N, 3) starts it elsewhere than the rigid-leg hook.
+
+    Raises:
+        StaticsError: when Newton does not converge.
+    """
     n = u.shape[0]
-    corners = corners_m(p)
-    lengths = p.leg_rest_length_m + np.stack([-u[:, 0], -u[:, 1], u[:, 0], u[:, 1]], axis=1)
-    g = combined_cog_m(p, cog, u)
-    w = total_mass_kg(p) * p.gravity_m_s2
-    k = p.leg_stiffness_n_per_m
+    lengths = b.lengths_m(u)
+    g = b.cog_m(u)
+    w, k = b.weight_n, b.stiffness_n_per_m
 
     def energy(h: np.ndarray) -> np.ndarray:
-        r = np.linalg.norm(h[:, None, :] - corners, axis=2)
+        r = np.linalg.norm(h[:, None, :] - b.corners_m, axis=2)
         stretch = np.maximum(r - lengths, 0.0)
         return 0.5 * k * np.sum(stretch**2, axis=1) - w * np.linalg.norm(h - g, axis=1)
 
-    h = _initial_guess(p, u)
-    eye = np.eye(3)
+    h = _initial_guess(b, u) if h0 is None else np.array(h0, float)
     for _ in range(60):
-        diff = h[:, None, :] - corners  # (N, 4, 3)
-        r = np.linalg.norm(diff, axis=2)
-        e = diff / r[..., None]
-        stretch = np.maximum(r - lengths, 0.0)
-        taut = (stretch > 0.0)[..., None, None]
-        hg = h - g
-        rho = np.linalg.norm(hg, axis=1)
-        eg = hg / rho[:, None]
-        grad = k * np.einsum("ni,nij->nj", stretch, e) - w * eg
-        ratio = (lengths / r)[..., None, None]
-        leg_hess = k * ((1.0 - ratio) * eye + ratio * e[..., :, None] * e[..., None, :])
-        hess = np.sum(np.where(taut, leg_hess, 0.0), axis=1)
-        hess -= (w / rho)[:, None, None] * (eye - eg[:, :, None] * eg[:, None, :])
-        # Modified Newton: away from the solution (too few taut legs) the Hessian can be
-        # indefinite; flooring its eigenvalues keeps every step a descent direction.
+        grad, hess = _gradient_hessian(b, h, lengths, g)
         lam, vec = np.linalg.eigh(hess)
-        lam = np.maximum(np.abs(lam), 1e-5 * k)
+        lam = np.maximum(np.abs(lam), 1e-5 * k[:, None])
         step = np.einsum("nij,nj,nkj,nk->ni", vec, 1.0 / lam, vec, grad)
         e0 = energy(h)
         alpha = np.ones(n)
@@ -143,18 +218,59 @@ def solve_statics(
             break
     else:
         raise StaticsError(f"statics did not converge for {n} unit positions")
-    r = np.linalg.norm(h[:, None, :] - corners, axis=2)
-    tension = k * np.maximum(r - lengths, 0.0)
+    return _pose(b, h, lengths, g)
+
+
+def track_bridle(
+    b: Bridle, u: np.ndarray, h: np.ndarray, rows: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """One Newton iteration from hook positions h (N, 3) towards the equilibrium at u (N, 2).
+
+    The incremental solve of the stepping loop (Newton continuation along the units' path):
+    a unit moves at most a few hundredths of a mm per physics step, so one iteration from
+    the previous equilibrium lands within about 1e-9 m of the new one, and the iterations
+    of the following steps remove what is left. Only ``rows`` (an index array; None: all)
+    are updated, each on its own data alone. Returns the new h and each row's Newton step
+    length in m (0 for rows not updated).
+    """
+    h = np.array(h, float)
+    step_m = np.zeros(len(h))
+    if rows is None:
+        sub, hs, us = b, h, u
+    else:
+        sub, hs, us = b.take(rows), h[rows], u[rows]
+    grad, hess = _gradient_hessian(sub, hs, sub.lengths_m(us), sub.cog_m(us))
+    step = np.linalg.solve(hess, grad[..., None])[..., 0]
+    size = np.max(np.abs(step), axis=1)
+    if rows is None:
+        h -= step
+        step_m = size
+    else:
+        h[rows] = hs - step
+        step_m[rows] = size
+    return h, step_m
+
+
+# A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
+SETTLED_STEP_M = 1e-12
+
+
+def _pose(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> StaticPose:
+    r = np.linalg.norm(h[:, None, :] - b.corners_m, axis=2)
+    tension = b.stiffness_n_per_m[:, None] * np.maximum(r - lengths, 0.0)
     up = (h - g) / np.linalg.norm(h - g, axis=1)[:, None]
-    return StaticPose(hook_m=h, cog_m=g, up=up, leg_tension_n=tension, tilt_rad=tilt_from_up(p, up))
+    tilt = np.stack(
+        [np.arcsin(np.sum(up * b.e2, axis=1)), np.arcsin(np.sum(up * b.e1, axis=1))], axis=-1
+    )
+    return StaticPose(hook_m=h, cog_m=g, up=up, leg_tension_n=tension, tilt_rad=tilt)
 
 
-def _initial_guess(p: RigParams, u: np.ndarray) -> np.ndarray:
+def _initial_guess(b: Bridle, u: np.ndarray) -> np.ndarray:
     """Rigid-leg hook position from the taut-pair relations e_k . h = L0 u_k / d."""
-    e1, e2 = diagonals(p)
-    d, l0 = p.half_diagonal_m, p.leg_rest_length_m
-    basis = np.array([e1[:2], e2[:2]])  # rows: e1, e2 (horizontal parts)
-    hxy = np.linalg.solve(basis, (l0 * u / d).T).T
+    d = np.linalg.norm(b.corners_m[:, 0, :2], axis=1)
+    l0 = b.rest_length_m
+    basis = np.stack([b.e1[:, :2], b.e2[:, :2]], axis=1)  # rows: e1, e2 (horizontal parts)
+    hxy = np.linalg.solve(basis, ((l0 / d)[:, None] * u)[..., None])[..., 0]
     hz = np.sqrt(np.maximum(l0**2 - d**2 - np.sum(hxy**2, axis=1), 0.01))
     return np.column_stack([hxy, hz + 1e-3])
 
@@ -170,38 +286,74 @@ def rotation_vector_from_up(up: np.ndarray) -> np.ndarray:
 def resolve_cog_offset(p: RigParams) -> tuple[float, float, float]:
     """Payload CoG in the body frame; with ``initial_tilt_deg`` the x, y that give that tilt.
 
-    Newton on the two unknowns with a finite-difference Jacobian; each evaluation is a full
-    statics solve with units at 0 (the legs' share of the load depends on the CoG).
+    Raises:
+        StaticsError: no CoG offset gives the tilt, or a statics solve does not converge.
+    """
+    return tuple(float(c) for c in resolve_cog_offsets([p])[0])  # type: ignore[return-value]
+
+
+def resolve_cog_offsets(params: Sequence[RigParams]) -> np.ndarray:
+    """Payload CoGs (N, 3) of many rigs at once (see :func:`resolve_cog_offset`).
+
+    Newton on the two unknowns x, y with a finite-difference Jacobian; each evaluation is a
+    full statics solve with units at 0 (the legs' share of the load depends on the CoG).
+    All rows and their two probes solve as one vectorised problem; a row stops once its
+    own tilt error is below 1e-10 rad.
 
     Raises:
         StaticsError: no CoG offset gives the tilt, or a statics solve does not converge.
     """
-    if p.initial_tilt_deg is None:
-        return tuple(float(c) for c in p.cog_offset_m)  # type: ignore[return-value]
-    target = np.radians(np.asarray(p.initial_tilt_deg, float))
-    gz = p.cog_offset_m[2]
-    e1, e2 = diagonals(p)
-    rho = p.apex_height_m - gz
+    cogs = np.array([p.cog_offset_m for p in params], dtype=float).reshape(-1, 3)
+    todo = np.array([p.initial_tilt_deg is not None for p in params], dtype=bool)
+    if not todo.any():
+        return cogs
+    rows = np.flatnonzero(todo)
+    sub = [params[i] for i in rows]
+    target = np.radians(np.array([p.initial_tilt_deg for p in sub], float))
+    gz = cogs[rows, 2]
+    bridle = Bridle.of(sub, cogs[rows])
+    e1, e2 = bridle.e1, bridle.e2
+    rho = np.array([p.apex_height_m for p in sub]) - gz
     # Linear start: sin(theta_y) = -e1 . G / rho, sin(theta_x) = -e2 . G / rho.
-    basis = np.array([e2[:2], e1[:2]])
-    gxy = np.linalg.solve(basis, -rho * np.sin(target))
-    zero = np.zeros(2)
+    basis = np.stack([e2[:, :2], e1[:, :2]], axis=1)
+    gxy = np.linalg.solve(basis, (-rho[:, None] * np.sin(target))[..., None])[..., 0]
+    active = np.arange(len(sub))
+    probe = np.array([[0.0, 0.0], [1e-4, 0.0], [0.0, 1e-4]])
     for _ in range(20):
-        probes = [gxy, gxy + np.array([1e-4, 0.0]), gxy + np.array([0.0, 1e-4])]
-        tilts = [solve_statics(p, zero, (c[0], c[1], gz)).tilt_rad[0] for c in probes]
-        err = tilts[0] - target
-        if np.max(np.abs(err)) < 1e-10:
-            break
-        jac = np.column_stack([(tilts[1] - tilts[0]) / 1e-4, (tilts[2] - tilts[0]) / 1e-4])
-        try:
-            gxy = gxy - np.linalg.solve(jac, err)
-        except np.linalg.LinAlgError as e:  # the tilt does not respond to the CoG here
+        n = len(active)
+        cand = (gxy[active][:, None, :] + probe).reshape(-1, 2)  # (3n, 2)
+        b = bridle.take(np.repeat(active, 3))
+        shift = np.column_stack([cand, np.repeat(gz[active], 3)]) - cogs[rows][np.repeat(active, 3)]
+        b = replace(b, cog_at_zero_m=b.cog_at_zero_m + shift * _payload_share(sub, active))
+        tilts = solve_bridle(b, np.zeros((3 * n, 2))).tilt_rad.reshape(n, 3, 2)
+        err = tilts[:, 0] - target[active]
+        done = np.max(np.abs(err), axis=1) < 1e-10
+        jac = np.stack([tilts[:, 1] - tilts[:, 0], tilts[:, 2] - tilts[:, 0]], axis=2) / 1e-4
+        solvable = np.abs(np.linalg.det(jac)) > 1e-300
+        if not np.all(solvable | done):
+            bad = sub[active[~(solvable | done)][0]]
             raise StaticsError(
-                f"no CoG offset gives initial_tilt_deg={p.initial_tilt_deg} ({e} Jacobian)"
-            ) from e
+                f"no CoG offset gives initial_tilt_deg={bad.initial_tilt_deg} (singular Jacobian)"
+            )
+        go = ~done
+        if go.any():
+            delta = np.linalg.solve(jac[go], err[go][..., None])[..., 0]
+            gxy[active[go]] -= delta
+        active = active[go]
+        if not len(active):
+            break
     else:
-        raise StaticsError(f"no CoG offset gives initial_tilt_deg={p.initial_tilt_deg}")
-    return (float(gxy[0]), float(gxy[1]), float(gz))
+        raise StaticsError(
+            f"no CoG offset gives initial_tilt_deg={sub[active[0]].initial_tilt_deg}"
+        )
+    cogs[rows, :2] = gxy
+    return cogs
+
+
+def _payload_share(params: Sequence[RigParams], rows: np.ndarray) -> np.ndarray:
+    """Payload mass / total mass (3n, 1): how far the combined CoG moves with the payload's."""
+    share = np.array([params[i].payload_mass_kg / total_mass_kg(params[i]) for i in rows])
+    return np.repeat(share, 3)[:, None]
 
 
 class StaticsTable:
