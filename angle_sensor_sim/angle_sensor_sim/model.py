@@ -4,12 +4,16 @@ Each sensor reads asin(e_k . f / g) of the specific force f at its mount, so any
 acceleration of the mount shows up as tilt. The sensor along diagonal D1 (C->A) reads
 theta_y, the one along D2 (D->B) reads theta_x. Signal chain per axis: internal
 first-order low-pass (run at the input rate), sampling at ``rate_hz``, bias, white noise,
-saturation, quantisation (kept within the range), optional dropout.
+saturation, quantisation (kept within the range), optional dropout. Optional mounting
+misalignment (a fixed rotation of the sensor frame on the body) and drift (a random walk of
+the bias). `InclinometerBatch` runs N sensor pairs as arrays; `Inclinometer`, which the ROS
+node and the lockstep runner use, is its N = 1 row.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -33,6 +37,12 @@ class InclinometerParams:
     range_deg: float = 30.0
     dropout_probability: float = 0.0
     gravity_m_s2: float = 9.81
+    # Bias instability as a random walk (off by default): the bias of each axis drifts by
+    # drift_deg_per_sqrt_s * sqrt(t) (one sigma) from 0 at the first sample.
+    drift_deg_per_sqrt_s: float = 0.0
+    # Mounting misalignment (off by default): rotation vector [about x, y, z] of the sensor
+    # frame on the body, deg. A level table reads asin(z . R e_k) on each axis.
+    misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # Mount geometry: the two diagonals of the worktable (same defaults as the rig).
     half_length_m: float = 0.5
     half_width_m: float = 0.3
@@ -49,7 +59,7 @@ class InclinometerParams:
         for name in ("half_length_m", "half_width_m"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("noise_std_deg", "resolution_deg"):
+        for name in ("noise_std_deg", "resolution_deg", "drift_deg_per_sqrt_s"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.dropout_probability < 1.0:
@@ -66,50 +76,197 @@ class InclinometerParams:
                 f"bias_deg must be [theta_x, theta_y] within +-{MAX_BIAS_DEG} deg, "
                 f"got {self.bias_deg}"
             )
+        if len(self.misalignment_deg) != 3 or max(abs(m) for m in self.misalignment_deg) > 10.0:
+            raise ValueError(
+                "misalignment_deg must be [about x, y, z] within +-10 deg, "
+                f"got {self.misalignment_deg}"
+            )
         if self.range_deg > 90.0:
             raise ValueError(f"range_deg must be at most 90, got {self.range_deg}")
 
 
-class Inclinometer:
-    """Stateful model of the sensor pair; deterministic for a given seed.
+def sensor_axes(p: InclinometerParams) -> tuple[np.ndarray, np.ndarray]:
+    """Sensitive axes in the body frame of the sensors reading theta_x and theta_y.
 
-    The per-sample path uses plain floats: it runs at the physics rate in the lockstep
-    loop, where numpy's small-array overhead would dominate.
+    Nominally the diagonals e2 = (-a, b)/d and e1 = (a, b)/d; a misalignment rotates both
+    by the rotation vector ``misalignment_deg`` (Rodrigues' formula).
+    """
+    d = math.hypot(p.half_length_m, p.half_width_m)
+    a, b = p.half_length_m / d, p.half_width_m / d
+    e1, e2 = np.array([a, b, 0.0]), np.array([-a, b, 0.0])
+    r = np.radians(np.asarray(p.misalignment_deg, float))
+    angle = float(np.linalg.norm(r))
+    if angle == 0.0:
+        return e2, e1
+    k = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]]) / angle
+    rot = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    return rot @ e2, rot @ e1
+
+
+class InclinometerBatch:
+    """N sensor pairs, each with its own parameters and random streams, stepped as arrays.
+
+    Row i's noise, dropouts and drift depend only on seeds[i]: noise and dropout are drawn
+    every sample (so the stream does not depend on dropouts), in blocks per row.
     """
 
     _BLOCK = 256  # random draws are made in blocks, consumed one sample at a time
 
+    def __init__(self, params: Sequence[InclinometerParams], seeds: Sequence[int]) -> None:
+        if len(params) != len(seeds) or not params:
+            raise ValueError(f"need one seed per sensor, got {len(params)} and {len(seeds)}")
+        self.params = list(params)
+        self.seeds = [int(s) for s in seeds]
+        axes = [sensor_axes(p) for p in params]
+        self._axis_x = np.array([ax[0] for ax in axes])  # (N, 3)
+        self._axis_y = np.array([ax[1] for ax in axes])
+        col = np.array
+        self._g = col([p.gravity_m_s2 for p in params])
+        self._tau_s = col([1.0 / (2.0 * math.pi * p.lowpass_hz) for p in params])
+        self._period_s = col([1.0 / p.rate_hz for p in params])
+        self._noise_std = col([p.noise_std_deg for p in params])[:, None]
+        self._bias = col([p.bias_deg for p in params], dtype=float)
+        self._range = col([p.range_deg for p in params])[:, None]
+        self._resolution = col([p.resolution_deg for p in params])[:, None]
+        self._quantised = bool(np.any(self._resolution > 0.0))
+        self._dropout = col([p.dropout_probability for p in params])
+        self._drift = col([p.drift_deg_per_sqrt_s for p in params])
+        self.reset()
+
+    @property
+    def n(self) -> int:
+        return len(self.params)
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Forget filter states and sample clocks, re-seed the streams (all or some rows)."""
+        n = self.n
+        if rows is None:
+            self._rng = [np.random.default_rng(s) for s in self.seeds]
+            self._drift_rng = [np.random.default_rng([s, 1]) for s in self.seeds]
+            self._noise = np.zeros((n, self._BLOCK, 2))
+            self._uniform = np.zeros((n, self._BLOCK))
+            self._walk = np.zeros((n, self._BLOCK, 2))
+            self._draw = np.full(n, self._BLOCK)
+            self.filtered_deg = np.zeros((n, 2))
+            self._started = np.zeros(n, dtype=bool)
+            self._last_t_s = np.full(n, -math.inf)
+            self._t0_s = np.zeros(n)
+            self._next_index = np.zeros(n, dtype=np.int64)
+            self.drift_deg = np.zeros((n, 2))
+            self._last_sample_s = np.zeros(n)
+            self.rejected_inputs = np.zeros(n, dtype=np.int64)
+            self.dropouts = np.zeros(n, dtype=np.int64)
+            return
+        for i in np.flatnonzero(rows) if rows.dtype == bool else rows:
+            self._rng[i] = np.random.default_rng(self.seeds[i])
+            self._drift_rng[i] = np.random.default_rng([self.seeds[i], 1])
+        self._draw[rows] = self._BLOCK
+        self._started[rows] = False
+        self._last_t_s[rows] = -math.inf
+        self._next_index[rows] = 0
+        self.drift_deg[rows] = 0.0
+        self.rejected_inputs[rows] = 0
+        self.dropouts[rows] = 0
+
+    def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
+        """Instantaneous [theta_x, theta_y] (N, 2) from specific forces (N, 3)."""
+        f = specific_force_m_s2
+        g = self._g
+        sx = np.clip(np.einsum("ni,ni->n", self._axis_x, f) / g, -1.0, 1.0)
+        sy = np.clip(np.einsum("ni,ni->n", self._axis_y, f) / g, -1.0, 1.0)
+        return np.degrees(np.arcsin(np.stack([sx, sy], axis=1)))
+
+    def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray:
+        """Feed one accelerometer sample per row; returns (N, 2) deg, NaN where none is due.
+
+        Output samples fall on the grid t0 + k / rate_hz (t0 = a row's first input). A row
+        gets NaN between samples, on a dropout, and for a non-finite input (which is also
+        not fed to its filter). A time stamp going backwards restarts that row.
+        """
+        f = np.asarray(specific_force_m_s2, dtype=float)
+        ok = np.all(np.isfinite(f), axis=1) & math.isfinite(t_s)
+        out = np.full((self.n, 2), math.nan)
+        if not ok.all():
+            self.rejected_inputs += ~ok
+            if not ok.any():
+                return out
+        back = ok & (t_s < self._last_t_s)
+        if back.any():
+            self.reset(np.flatnonzero(back))
+        raw = self.raw_angles_deg(np.where(ok[:, None], f, 0.0))
+        first = ok & ~self._started
+        # Exact discretisation of the first-order low-pass over the actual interval; a row's
+        # first input starts its filter settled, with no start-up transient.
+        k = 1.0 - np.exp(-(t_s - np.where(first, t_s, self._last_t_s)) / self._tau_s)
+        k = np.where(ok, k, 0.0)[:, None]
+        filtered = self.filtered_deg + k * (raw - self.filtered_deg)
+        self.filtered_deg = np.where(first[:, None], raw, filtered)
+        if first.any():
+            self._t0_s = np.where(first, t_s, self._t0_s)
+            self._last_sample_s = np.where(first, t_s, self._last_sample_s)
+            self._started |= first
+        self._last_t_s = np.where(ok, t_s, self._last_t_s)
+        due = ok & (t_s >= self._t0_s + self._next_index * self._period_s - _TIME_TOL_S)
+        if not due.any():
+            return out
+        # Skip grid points that passed without an input (input slower than the output rate).
+        index = ((t_s - self._t0_s + _TIME_TOL_S) / self._period_s).astype(np.int64) + 1
+        self._next_index = np.where(due, index, self._next_index)
+        return self._sample(t_s, due, out)
+
+    def _sample(self, t_s: float, due: np.ndarray, out: np.ndarray) -> np.ndarray:
+        rows = np.flatnonzero(due)
+        for i in rows[self._draw[rows] == self._BLOCK]:
+            self._noise[i] = self._rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
+            self._uniform[i] = self._rng[i].random(self._BLOCK)
+            if self._drift[i] > 0.0:
+                self._walk[i] = self._drift_rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
+            self._draw[i] = 0
+        draw = self._draw[rows]
+        self._draw[rows] = draw + 1
+        noise = self._noise[rows, draw]
+        drop = self._uniform[rows, draw] < self._dropout[rows]
+        drifting = self._drift[rows] > 0.0
+        if drifting.any():  # random walk: variance drift^2 * (t - t0)
+            dt = np.maximum(t_s - self._last_sample_s[rows], 0.0)
+            step = (self._drift[rows] * np.sqrt(dt))[:, None] * self._walk[rows, draw]
+            self.drift_deg[rows] += np.where(drifting[:, None], step, 0.0)
+        self._last_sample_s[rows] = t_s
+        r = self._range[rows]
+        value = self.filtered_deg[rows] + self._bias[rows] + self.drift_deg[rows]
+        value = np.minimum(np.maximum(value + noise * self._noise_std[rows], -r), r)
+        if self._quantised:  # saturated first, so v / resolution stays small
+            step_deg = self._resolution[rows]
+            quant = np.round(value / np.where(step_deg > 0.0, step_deg, 1.0)) * step_deg
+            value = np.where(step_deg > 0.0, np.minimum(np.maximum(quant, -r), r), value)
+        self.dropouts[rows] += drop
+        out[rows] = np.where(drop[:, None], math.nan, value)
+        return out
+
+
+class Inclinometer:
+    """Stateful model of one sensor pair; deterministic for a given seed (N = 1 batch)."""
+
     def __init__(self, params: InclinometerParams, seed: int = 0) -> None:
         self.params = params
-        self._seed = int(seed)
-        d = math.hypot(params.half_length_m, params.half_width_m)
-        self._a, self._b = params.half_length_m / d, params.half_width_m / d
-        self._tau_s = 1.0 / (2.0 * math.pi * params.lowpass_hz)
-        self._period_s = 1.0 / params.rate_hz
-        self.reset()
+        self._batch = InclinometerBatch([params], [seed])
 
     def reset(self) -> None:
         """Forget the filter state and the sample clock; re-seed the noise."""
-        self._rng = np.random.default_rng(self._seed)
-        self._draw = self._BLOCK
-        self._filtered: list[float] | None = None  # [theta_x, theta_y] deg
-        self._last_t_s = -math.inf
-        self._t0_s = 0.0
-        self._next_index = 0
-        self.rejected_inputs = 0
-        self.dropouts = 0
+        self._batch.reset()
+
+    @property
+    def rejected_inputs(self) -> int:
+        return int(self._batch.rejected_inputs[0])
+
+    @property
+    def dropouts(self) -> int:
+        return int(self._batch.dropouts[0])
 
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
-        """Instantaneous [theta_x, theta_y] from specific force: asin(e_k . f / g)."""
-        fx, fy, _ = (float(v) for v in specific_force_m_s2)
-        return np.array(self._raw(fx, fy))
-
-    def _raw(self, fx: float, fy: float) -> tuple[float, float]:
-        # theta_x along D2 = (-a, b), theta_y along D1 = (a, b).
-        g = self.params.gravity_m_s2
-        sx = min(max((-self._a * fx + self._b * fy) / g, -1.0), 1.0)
-        sy = min(max((self._a * fx + self._b * fy) / g, -1.0), 1.0)
-        return math.degrees(math.asin(sx)), math.degrees(math.asin(sy))
+        """Instantaneous [theta_x, theta_y] from specific force: asin(s_k . f / g)."""
+        f = np.asarray(specific_force_m_s2, dtype=float).reshape(1, 3)
+        return self._batch.raw_angles_deg(f)[0]
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray | None:
         """Feed one accelerometer sample; returns [theta_x, theta_y] in deg when one is due.
@@ -119,50 +276,8 @@ class Inclinometer:
         to the filter). A time stamp going backwards restarts the model.
         """
         if len(specific_force_m_s2) != 3:
-            self.rejected_inputs += 1
+            self._batch.rejected_inputs[0] += 1
             return None
-        fx, fy, fz = (float(v) for v in specific_force_m_s2)
-        if not all(math.isfinite(v) for v in (fx, fy, fz, t_s)):
-            self.rejected_inputs += 1
-            return None
-        if t_s < self._last_t_s:
-            self.reset()
-        raw = self._raw(fx, fy)
-        if self._filtered is None:
-            self._filtered = list(raw)  # start settled, no start-up transient
-            self._t0_s = t_s
-        else:
-            # Exact discretisation of the first-order low-pass over the actual interval.
-            k = 1.0 - math.exp(-(t_s - self._last_t_s) / self._tau_s)
-            filt = self._filtered
-            filt[0] += k * (raw[0] - filt[0])
-            filt[1] += k * (raw[1] - filt[1])
-        self._last_t_s = t_s
-        if t_s < self._t0_s + self._next_index * self._period_s - _TIME_TOL_S:
-            return None
-        # Skip grid points that passed without an input (input slower than the output rate).
-        self._next_index = int((t_s - self._t0_s + _TIME_TOL_S) / self._period_s) + 1
-        return self._sample()
-
-    def _sample(self) -> np.ndarray | None:
-        p = self.params
-        if self._draw == self._BLOCK:
-            self._noise = self._rng.normal(0.0, 1.0, (self._BLOCK, 2)).tolist()
-            self._uniform = self._rng.random(self._BLOCK).tolist()
-            self._draw = 0
-        # Noise and dropout are drawn every sample so the stream does not depend on dropouts.
-        nx, ny = self._noise[self._draw]
-        drop = self._uniform[self._draw] < p.dropout_probability
-        self._draw += 1
-        if drop:
-            self.dropouts += 1
-            return None
-        r = p.range_deg
-        out = [
-            min(max(self._filtered[0] + p.bias_deg[0] + nx * p.noise_std_deg, -r), r),
-            min(max(self._filtered[1] + p.bias_deg[1] + ny * p.noise_std_deg, -r), r),
-        ]
-        if p.resolution_deg > 0.0:  # saturated first, so v / resolution stays small
-            step = p.resolution_deg
-            out = [min(max(round(v / step) * step, -r), r) for v in out]
-        return np.array(out)
+        f = np.asarray(specific_force_m_s2, dtype=float).reshape(1, 3)
+        out = self._batch.update(float(t_s), f)[0]
+        return None if math.isnan(out[0]) else out
