@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields, replace
-from enum import StrEnum
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from enum import IntEnum, StrEnum
 from pathlib import Path
 from typing import Protocol
 
@@ -37,10 +38,12 @@ from t2fnn_core import IT2FNN, T1FNN, ModelFileError, load_model, paper_model
 __all__ = [
     "DEFAULT_MODEL_PATH",
     "NETWORKS",
+    "BatchDecision",
     "Decision",
     "InverseModel",
     "LevelingPolicy",
     "MovingAverage",
+    "PolicyBatch",
     "PolicyConfig",
     "State",
     "load_inverse_model",
@@ -53,7 +56,8 @@ DEFAULT_MODEL_PATH = Path(__file__).with_name("models") / "t2fnn_trained.json"
 
 
 class InverseModel(Protocol):
-    """What the policy needs from a network: deg (2,) in, mm (2,) out."""
+    """What the policy needs from a network: deg (2,) in, mm (2,) out; a batch of several
+    policies also passes (N, 2) and expects (N, 2) (every t2fnn_core network does)."""
 
     def predict(self, theta_deg: object) -> np.ndarray: ...
 
@@ -161,11 +165,271 @@ class MovingAverage:
         return np.mean([theta for _, theta in self._samples], axis=0)
 
 
+class Reason(IntEnum):
+    """Why a policy row is in its state; `LevelingPolicy` words it for people."""
+
+    NONE = 0
+    WAITING = 1
+    STALE = 2
+    NO_POSITIONS = 3
+    FILLING = 4
+    TILT_FAULT = 5
+    SPIKE_FAULT = 6
+    LEVEL = 7
+    LEVELING = 8
+    DISABLED = 9
+    DISABLED_AT_START = 10
+    REENABLED = 11
+    ENABLED = 12
+
+
+# Row states as small integers (index into STATES), so N policies step as arrays.
+STATES = (State.HOLD, State.LEVELING, State.LEVEL, State.FAULT, State.DISABLED)
+_HOLD, _LEVELING, _LEVEL, _FAULT, _DISABLED = range(5)
+_CONFIG_FIELDS = tuple(f.name for f in fields(PolicyConfig))
+
+
+@dataclass(frozen=True)
+class BatchDecision:
+    """One control step of N policies (row i for policy i); NaN where a value is absent.
+
+    target_m (N, 2): targets to send now (NaN: keep the current ones); state (N,) index
+    into STATES; u_mm, lower_mm, upper_mm (N, 2): the network's change and its interval
+    where evaluated; theta_filtered_deg (N, 2); saturated (N,); reason_set (N,): the row's
+    reason changed or was restated in this step.
+    """
+
+    target_m: np.ndarray
+    state: np.ndarray
+    u_mm: np.ndarray
+    lower_mm: np.ndarray
+    upper_mm: np.ndarray
+    theta_filtered_deg: np.ndarray
+    saturated: np.ndarray
+    reason_set: np.ndarray
+
+
+class PolicyBatch:
+    """N inverse-model policies with their moving averages and state machines, as arrays.
+
+    Row i runs ``models[model_index[i]]`` with ``configs[i]``; rows never depend on one
+    another. The logic is :class:`LevelingPolicy`'s (which is this class with N = 1).
+    """
+
+    _SLOTS = 16  # samples each moving average holds before it grows
+
+    def __init__(
+        self,
+        models: Sequence[InverseModel],
+        configs: Sequence[PolicyConfig],
+        model_index: Sequence[int] | None = None,
+        enabled: bool = True,
+    ) -> None:
+        n = len(configs)
+        self.models = list(models)
+        self.model_index = (
+            np.zeros(n, dtype=int) if model_index is None else np.asarray(model_index)
+        )
+        zero = []
+        for m in self.models:
+            # A levelled payload needs no change: a model's output at zero tilt is a bias
+            # that would only move the equilibrium (the paper preset's is (-0.6, 0.2) mm).
+            lower, upper = m.predict_interval(np.zeros(2))
+            zero.append(0.5 * (np.asarray(lower, float) + np.asarray(upper, float)))
+        self.zero_output_mm = np.array(zero)[self.model_index]
+        self.reconfigure(configs)
+        self.state = np.full(n, _HOLD if enabled else _DISABLED)
+        self.reason = np.full(n, Reason.WAITING if enabled else Reason.DISABLED_AT_START)
+        self.rejected_samples = np.zeros(n, dtype=np.int64)
+        self.last_sample_s = np.full(n, math.nan)
+        self._new_sample = np.zeros(n, dtype=bool)
+        self._stop_pending = np.zeros(n, dtype=bool)  # send the current position once
+        self._reason_set = np.zeros(n, dtype=bool)
+        self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
+        self._times = np.full((n, self._SLOTS), -math.inf)
+        self._values = np.zeros((n, self._SLOTS, 2))
+        self._newest_s = np.full(n, -math.inf)
+        self._start_s = np.zeros(n)
+        self._filled = np.zeros(n, dtype=bool)
+
+    @property
+    def n(self) -> int:
+        return len(self.model_index)
+
+    def reconfigure(self, configs: Sequence[PolicyConfig]) -> None:
+        """New tuning from now on; the samples already averaged are kept."""
+        self.configs = list(configs)
+        for name in _CONFIG_FIELDS:
+            setattr(self, f"_{name}", np.array([getattr(c, name) for c in configs], float))
+
+    # ----------------------------------------------------------------- moving average
+    def _clear(self, rows: np.ndarray) -> None:
+        self._times[rows] = -math.inf
+        self._filled[rows] = False
+
+    def _add(self, rows: np.ndarray, t_s: float, theta: np.ndarray) -> None:
+        """Append a sample to the rows' averages over (t - window, t]."""
+        back = rows & self._filled & (t_s < self._newest_s)
+        self._clear(back)  # time went backwards (simulation reset): start over
+        self._start_s = np.where(rows & ~self._filled, t_s, self._start_s)
+        idx = np.flatnonzero(rows)
+        slot = np.argmin(self._times[idx], axis=1)  # oldest (or an empty) slot
+        if np.any(self._times[idx, slot] > t_s - self._filter_window_s[idx] + 1e-9):
+            grow = np.full((self.n, self._times.shape[1]), -math.inf)  # all slots in use
+            self._times = np.concatenate([self._times, grow], axis=1)
+            self._values = np.concatenate([self._values, np.zeros((*grow.shape, 2))], axis=1)
+            slot = np.argmin(self._times[idx], axis=1)
+        self._times[idx, slot] = t_s
+        self._values[idx, slot] = theta[idx]
+        self._newest_s[idx] = t_s
+        self._filled[idx] = True
+
+    def _warm(self, t_s: float) -> np.ndarray:
+        return self._filled & (t_s - self._start_s >= self._warmup_s - 1e-9)
+
+    def filtered_deg(self) -> np.ndarray:
+        """The averages (N, 2) of the samples within each row's window of its newest one."""
+        inside = self._times > (self._newest_s - self._filter_window_s)[:, None] + 1e-9
+        total = np.sum(np.where(inside[..., None], self._values, 0.0), axis=1)
+        return total / np.maximum(np.sum(inside, axis=1), 1)[:, None]
+
+    # ----------------------------------------------------------------- inputs
+    def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
+        """Take measured [theta_x, theta_y] (N, 2) in deg where ``present``; returns used (N,).
+
+        A sample that is not two finite numbers is rejected (counted). A sample beyond
+        ``spike_limit_deg`` trips FAULT at once. While FAULT is latched samples are ignored.
+        """
+        finite = present & np.all(np.isfinite(theta_deg), axis=1) & math.isfinite(t_s)
+        self.rejected_samples += present & ~finite
+        open_ = finite & (self.state != _FAULT)
+        worst = np.max(np.abs(np.where(open_[:, None], theta_deg, 0.0)), axis=1)
+        spike = open_ & (worst > self._spike_limit_deg)
+        trip = spike & (self.state != _DISABLED)
+        if trip.any():
+            self.spike_deg = np.where(trip[:, None], theta_deg, self.spike_deg)
+            self._trip(trip, Reason.SPIKE_FAULT)
+        use = open_ & ~spike
+        if use.any():
+            self._add(use, t_s, theta_deg)
+            self.last_sample_s = np.where(use, t_s, self.last_sample_s)
+            self._new_sample |= use
+        return use
+
+    def enable(self, rows: np.ndarray, on: bool) -> None:
+        """Switch rows on (this also clears a latched FAULT) or off."""
+        if not on:
+            self._stop(rows & (self.state != _DISABLED), _DISABLED, Reason.DISABLED)
+            return
+        self._set(rows & (self.state == _FAULT), _HOLD, Reason.REENABLED)
+        self._set(rows & (self.state == _DISABLED), _HOLD, Reason.ENABLED)
+
+    # ----------------------------------------------------------------- control step
+    def step(self, t_s: float, unit_pos_m: np.ndarray, pos_ok: np.ndarray) -> BatchDecision:
+        """One control step at time t_s with the measured unit positions (N, 2) in m.
+
+        On entering HOLD, FAULT or DISABLED a row stops its units where they are (target =
+        current position), as soon as its positions are known (``pos_ok``).
+        """
+        n = self.n
+        nan2 = np.full((n, 2), math.nan)
+        self._reason_set = np.zeros(n, dtype=bool)
+        live = (self.state != _FAULT) & (self.state != _DISABLED)
+        no_sample = live & np.isnan(self.last_sample_s)
+        rest = live & ~no_sample
+        stale = rest & (t_s - self.last_sample_s > self._sample_timeout_s)
+        self._clear(stale)
+        rest &= ~stale
+        no_pos = rest & ~pos_ok
+        rest &= ~no_pos
+        cold = rest & ~self._warm(t_s)
+        rest &= ~cold
+        for rows, why in (
+            (no_sample, Reason.WAITING),
+            (stale, Reason.STALE),
+            (no_pos, Reason.NO_POSITIONS),
+            (cold, Reason.FILLING),
+        ):
+            self._hold(rows, why)
+        fresh = rest & self._new_sample
+        theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
+        worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)
+        fault = fresh & (worst > self._fault_limit_deg)
+        self._trip(fault, Reason.TILT_FAULT)
+        level = (
+            fresh
+            & ~fault
+            & (
+                (worst < self._level_enter_deg)
+                | ((self.state == _LEVEL) & (worst <= self._level_exit_deg))
+            )
+        )
+        self._set(level, _LEVEL, Reason.LEVEL)
+        act = fresh & ~fault & ~level
+        target, u_mm, lower, upper = nan2.copy(), nan2.copy(), nan2.copy(), nan2.copy()
+        saturated = np.zeros(n, dtype=bool)
+        if act.any():
+            lower, upper = self._evaluate(act, theta)
+            u_mm = 0.5 * (lower + upper)
+            change_mm = self._step_fraction[:, None] * (u_mm - self.zero_output_mm)
+            wanted = unit_pos_m + change_mm * 1e-3
+            clipped = self._clip(wanted)
+            saturated = act & np.any(clipped != wanted, axis=1)
+            target = np.where(act[:, None], clipped, math.nan)
+            self._set(act, _LEVELING, Reason.LEVELING)
+        self._new_sample = np.zeros(n, dtype=bool)
+        stop = self._stop_pending & pos_ok
+        if stop.any():
+            self._stop_pending &= ~stop
+            target = np.where(stop[:, None], self._clip(unit_pos_m), target)
+        return BatchDecision(
+            target, self.state.copy(), u_mm, lower, upper, theta, saturated, self._reason_set
+        )
+
+    def _evaluate(self, rows: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The networks' intervals (N, 2) at the rows' averaged angles (NaN elsewhere)."""
+        lower, upper = (np.full((self.n, 2), math.nan) for _ in range(2))
+        for m in np.unique(self.model_index[rows]):
+            idx = np.flatnonzero(rows & (self.model_index == m))
+            # One row goes in as (2,): the InverseModel protocol's single sample.
+            x = theta[idx[0]] if len(idx) == 1 else theta[idx]
+            lo, up = self.models[m].predict_interval(x)
+            lower[idx] = np.asarray(lo, float).reshape(-1, 2)
+            upper[idx] = np.asarray(up, float).reshape(-1, 2)
+        return lower, upper
+
+    # ----------------------------------------------------------------- helpers
+    def _hold(self, rows: np.ndarray, why: Reason) -> None:
+        entering = rows & (self.state != _HOLD)
+        self._stop(entering, _HOLD, why)
+        self._set(rows & ~entering, _HOLD, why)
+
+    def _trip(self, rows: np.ndarray, why: Reason) -> None:
+        self._clear(rows)
+        self._stop(rows, _FAULT, why)
+
+    def _stop(self, rows: np.ndarray, state: int, why: Reason) -> None:
+        self._set(rows, state, why)
+        self._stop_pending |= rows
+
+    def _set(self, rows: np.ndarray, state: int, why: Reason) -> None:
+        if state in (_LEVELING, _LEVEL):
+            self._stop_pending &= ~rows
+        self.state = np.where(rows, state, self.state)
+        self.reason = np.where(rows, why, self.reason)
+        self._reason_set |= rows
+
+    def _clip(self, target_m: np.ndarray) -> np.ndarray:
+        stroke = self._unit_stroke_m[:, None]
+        return np.minimum(np.maximum(target_m, -stroke), stroke)
+
+
 class LevelingPolicy:
     """Inverse-model levelling with HOLD / LEVELING / LEVEL / FAULT / DISABLED states.
 
     Feed every angle sample to :meth:`add_sample` and call :meth:`step` at the control
-    rate. Both take the caller's clock; nothing here reads a clock.
+    rate. Both take the caller's clock; nothing here reads a clock. The logic is one row
+    of a :class:`PolicyBatch`; this class adds the checks of single inputs and the words.
     """
 
     def __init__(
@@ -173,30 +437,27 @@ class LevelingPolicy:
     ) -> None:
         self.model = model
         self.config = config or PolicyConfig()
-        self._filter = MovingAverage(self.config.filter_window_s, self.config.warmup_s)
-        # A levelled payload needs no change: a model's output at zero tilt is a bias that
-        # would only move the equilibrium (the paper preset's is (-0.6, 0.2) mm, 0.08 deg).
-        lower, upper = model.predict_interval(np.zeros(2))
-        self.zero_output_mm = 0.5 * (np.asarray(lower, float) + np.asarray(upper, float))
-        self.rejected_samples = 0
-        self._state = State.HOLD if enabled else State.DISABLED
+        self._batch = PolicyBatch([model], [self.config], enabled=enabled)
+        self.zero_output_mm = self._batch.zero_output_mm[0].copy()
         self._reason = "waiting for angle samples" if enabled else "disabled at start-up"
-        self._last_sample_s: float | None = None
-        self._new_sample = False
-        self._stop_pending = False  # send the current position once (stop where they are)
+        self._one = np.ones(1, dtype=bool)
 
     def reconfigure(self, config: PolicyConfig) -> None:
         """New tuning from now on; the samples already averaged are kept."""
         self.config = config
-        self._filter.window_s, self._filter.warmup_s = config.filter_window_s, config.warmup_s
+        self._batch.reconfigure([config])
 
     @property
     def state(self) -> State:
-        return self._state
+        return STATES[int(self._batch.state[0])]
 
     @property
     def reason(self) -> str:
         return self._reason
+
+    @property
+    def rejected_samples(self) -> int:
+        return int(self._batch.rejected_samples[0])
 
     # ----------------------------------------------------------------- inputs
     def add_sample(self, t_s: float, theta_deg: object) -> bool:
@@ -207,35 +468,32 @@ class LevelingPolicy:
         While FAULT is latched samples are ignored.
         """
         try:
-            theta = np.asarray(theta_deg, dtype=float).reshape(2)
+            theta = np.asarray(theta_deg, dtype=float).reshape(1, 2)
         except (TypeError, ValueError):
-            theta = np.full(2, math.nan)
-        if not (np.all(np.isfinite(theta)) and math.isfinite(t_s)):
-            self.rejected_samples += 1
-            return False
-        if self._state is State.FAULT:
-            return False
-        limit = self.config.spike_limit_deg
-        if np.max(np.abs(theta)) > limit:
-            if self._state is not State.DISABLED:
-                self._trip(f"angle sample {_fmt(theta)} deg beyond +-{limit:g} deg")
-            return False
-        self._filter.add(t_s, theta)
-        self._last_sample_s = t_s
-        self._new_sample = True
-        return True
+            theta = np.full((1, 2), math.nan)
+        b = self._batch
+        before = b.state[0]
+        used = bool(b.add_samples(float(t_s), theta, self._one)[0])
+        if b.state[0] == _FAULT and before != _FAULT:
+            limit = self.config.spike_limit_deg
+            self._reason = (
+                f"angle sample {_fmt(b.spike_deg[0])} deg beyond +-{limit:g} deg"
+                "; latched until re-enabled"
+            )
+        return used
 
     def enable(self, on: bool) -> str:
         """Switch on (this also clears a latched FAULT) or off; returns what happened."""
-        was = self._state
+        was = self.state
+        self._batch.enable(self._one, on)
         if not on:
             if was is not State.DISABLED:
-                self._stop(State.DISABLED, "disabled on request")
+                self._reason = "disabled on request"
             return f"disabled (was {was})"
         if was is State.FAULT:
-            self._set(State.HOLD, "re-enabled after FAULT: filling the angle filter")
+            self._reason = "re-enabled after FAULT: filling the angle filter"
         elif was is State.DISABLED:
-            self._set(State.HOLD, "enabled: waiting for the angle filter")
+            self._reason = "enabled: waiting for the angle filter"
         else:
             return f"already enabled ({was})"
         return f"enabled (was {was})"
@@ -248,72 +506,52 @@ class LevelingPolicy:
         (target = current position), as soon as the positions are known.
         """
         pos = _positions(unit_pos_m)
-        decision = self._decide(t_s, pos)
-        self._new_sample = False
-        if self._stop_pending and pos is not None:
-            self._stop_pending = False
-            return replace(decision, target_m=self._clip(pos)[0])
-        return decision
+        ok = pos is not None
+        b = self._batch
+        d = b.step(t_s, (pos if ok else np.zeros(2)).reshape(1, 2), np.array([ok]))
+        theta = None if math.isnan(d.theta_filtered_deg[0, 0]) else d.theta_filtered_deg[0]
+        u_mm = None if math.isnan(d.u_mm[0, 0]) else d.u_mm[0]
+        if d.reason_set[0]:
+            self._reason = self._words(Reason(int(b.reason[0])), t_s, theta, u_mm, d)
+        target = None if math.isnan(d.target_m[0, 0]) else d.target_m[0]
+        interval = None if u_mm is None else (d.lower_mm[0], d.upper_mm[0])
+        return Decision(
+            target, self.state, self._reason, u_mm, interval, theta, bool(d.saturated[0])
+        )
 
-    def _decide(self, t_s: float, pos: np.ndarray | None) -> Decision:
+    def _words(
+        self,
+        why: Reason,
+        t_s: float,
+        theta: np.ndarray | None,
+        u_mm: np.ndarray | None,
+        d: BatchDecision,
+    ) -> str:
         cfg = self.config
-        if self._state in (State.FAULT, State.DISABLED):
-            return Decision(None, self._state, self._reason)
-        last = self._last_sample_s
-        if last is None:
-            return self._hold("waiting for angle samples")
-        if t_s - last > cfg.sample_timeout_s:
-            self._filter.clear()
-            return self._hold(f"no fresh angle sample for {t_s - last:.2f} s")
-        if pos is None:
-            return self._hold("no valid unit positions (joint states)")
-        if not self._filter.warm(t_s):
-            return self._hold("filling the angle filter")
-        if not self._new_sample:
-            return Decision(None, self._state, self._reason)
-        theta = self._filter.mean()
-        worst = float(np.max(np.abs(theta)))
-        if worst > cfg.fault_limit_deg:
-            self._trip(f"tilt {_fmt(theta)} deg outside +-{cfg.fault_limit_deg:g} deg")
-            return Decision(None, self._state, self._reason, theta_filtered_deg=theta)
-        if worst < cfg.level_enter_deg or (
-            self._state is State.LEVEL and worst <= cfg.level_exit_deg
-        ):
-            self._set(State.LEVEL, f"level: tilt {_fmt(theta)} deg")
-            return Decision(None, self._state, self._reason, theta_filtered_deg=theta)
-        lower, upper = (np.asarray(e, dtype=float) for e in self.model.predict_interval(theta))
-        u_mm = 0.5 * (lower + upper)
-        change_mm = cfg.step_fraction * (u_mm - self.zero_output_mm)
-        target, saturated = self._clip(pos + change_mm * 1e-3)
-        why = f"tilt {_fmt(theta)} deg, network change {_fmt(u_mm, 1)} mm"
-        self._set(State.LEVELING, why + (", target clipped to the stroke" if saturated else ""))
-        return Decision(target, self._state, self._reason, u_mm, (lower, upper), theta, saturated)
+        if why is Reason.STALE:
+            return f"no fresh angle sample for {t_s - self._last_s:.2f} s"
+        if why is Reason.TILT_FAULT:
+            return (
+                f"tilt {_fmt(theta)} deg outside +-{cfg.fault_limit_deg:g} deg"  # type: ignore[arg-type]
+                "; latched until re-enabled"
+            )
+        if why is Reason.LEVEL:
+            return f"level: tilt {_fmt(theta)} deg"  # type: ignore[arg-type]
+        if why is Reason.LEVELING:
+            clipped = ", target clipped to the stroke" if d.saturated[0] else ""
+            return f"tilt {_fmt(theta)} deg, network change {_fmt(u_mm, 1)} mm{clipped}"  # type: ignore[arg-type]
+        return _HOLD_WORDS[why]
 
-    # ----------------------------------------------------------------- helpers
-    def _hold(self, reason: str) -> Decision:
-        if self._state is State.HOLD:
-            self._reason = reason
-        else:
-            self._stop(State.HOLD, reason)
-        return Decision(None, self._state, reason)
+    @property
+    def _last_s(self) -> float:
+        return float(self._batch.last_sample_s[0])
 
-    def _trip(self, reason: str) -> None:
-        self._filter.clear()
-        self._stop(State.FAULT, reason + "; latched until re-enabled")
 
-    def _stop(self, state: State, reason: str) -> None:
-        self._set(state, reason)
-        self._stop_pending = True
-
-    def _set(self, state: State, reason: str) -> None:
-        if state in (State.LEVELING, State.LEVEL):
-            self._stop_pending = False
-        self._state, self._reason = state, reason
-
-    def _clip(self, target_m: np.ndarray) -> tuple[np.ndarray, bool]:
-        stroke = self.config.unit_stroke_m
-        clipped = np.clip(target_m, -stroke, stroke)
-        return clipped, bool(np.any(clipped != target_m))
+_HOLD_WORDS = {
+    Reason.WAITING: "waiting for angle samples",
+    Reason.NO_POSITIONS: "no valid unit positions (joint states)",
+    Reason.FILLING: "filling the angle filter",
+}
 
 
 def load_inverse_model(model_path: str | Path | None, network: str) -> InverseModel:
