@@ -118,8 +118,7 @@ class InclinometerBatch:
         self.params = list(params)
         self.seeds = [int(s) for s in seeds]
         axes = [sensor_axes(p) for p in params]
-        self._axis_x = np.array([ax[0] for ax in axes])  # (N, 3)
-        self._axis_y = np.array([ax[1] for ax in axes])
+        self._axes = np.array(axes)  # (N, 2, 3): rows read theta_x, theta_y
         col = np.array
         self._g = col([p.gravity_m_s2 for p in params])
         self._tau_s = col([1.0 / (2.0 * math.pi * p.lowpass_hz) for p in params])
@@ -170,11 +169,9 @@ class InclinometerBatch:
 
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] (N, 2) from specific forces (N, 3)."""
-        f = specific_force_m_s2
-        g = self._g
-        sx = np.clip(np.einsum("ni,ni->n", self._axis_x, f) / g, -1.0, 1.0)
-        sy = np.clip(np.einsum("ni,ni->n", self._axis_y, f) / g, -1.0, 1.0)
-        return np.degrees(np.arcsin(np.stack([sx, sy], axis=1)))
+        f = specific_force_m_s2[:, None, :]
+        sines = np.sum(self._axes * f, axis=2) / self._g[:, None]  # (N, 2)
+        return np.degrees(np.arcsin(np.clip(sines, -1.0, 1.0)))
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Feed one accelerometer sample per row; returns (N, 2) deg, NaN where none is due.
@@ -193,19 +190,23 @@ class InclinometerBatch:
         back = ok & (t_s < self._last_t_s)
         if back.any():
             self.reset(np.flatnonzero(back))
-        raw = self.raw_angles_deg(np.where(ok[:, None], f, 0.0))
-        first = ok & ~self._started
+        raw = self.raw_angles_deg(f if ok.all() else np.where(ok[:, None], f, 0.0))
         # Exact discretisation of the first-order low-pass over the actual interval; a row's
         # first input starts its filter settled, with no start-up transient.
-        k = 1.0 - np.exp(-(t_s - np.where(first, t_s, self._last_t_s)) / self._tau_s)
-        k = np.where(ok, k, 0.0)[:, None]
-        filtered = self.filtered_deg + k * (raw - self.filtered_deg)
-        self.filtered_deg = np.where(first[:, None], raw, filtered)
-        if first.any():
+        first = ok & ~self._started
+        if first.any() or not ok.all():
+            k = 1.0 - np.exp(-(t_s - np.where(first, t_s, self._last_t_s)) / self._tau_s)
+            k = np.where(ok, k, 0.0)[:, None]
+            filtered = self.filtered_deg + k * (raw - self.filtered_deg)
+            self.filtered_deg = np.where(first[:, None], raw, filtered)
             self._t0_s = np.where(first, t_s, self._t0_s)
             self._last_sample_s = np.where(first, t_s, self._last_sample_s)
             self._started |= first
-        self._last_t_s = np.where(ok, t_s, self._last_t_s)
+            self._last_t_s = np.where(ok, t_s, self._last_t_s)
+        else:  # every row running: the common case, fewer operations
+            k = 1.0 - np.exp(-(t_s - self._last_t_s) / self._tau_s)
+            self.filtered_deg = self.filtered_deg + k[:, None] * (raw - self.filtered_deg)
+            self._last_t_s.fill(t_s)
         due = ok & (t_s >= self._t0_s + self._next_index * self._period_s - _TIME_TOL_S)
         if not due.any():
             return out

@@ -192,7 +192,14 @@ class RigBatch:
     @property
     def rotation_matrix(self) -> np.ndarray:
         """Body -> world rotations (N, 3, 3)."""
-        return self._cached("rot", lambda: rotation_matrices(self.x[:, 2], self.x[:, 3]))
+        return self._cached("rot", lambda: rotation_matrices(*self._coefficients))
+
+    @property
+    def _coefficients(self) -> tuple[np.ndarray, ...]:
+        if "coef" not in self._cache:
+            a, b = self.x[:, 2], self.x[:, 3]
+            self._cache["coef"] = (a, b, *_rotation_coefficients(a, b))  # type: ignore[assignment]
+        return self._cache["coef"]  # type: ignore[return-value]
 
     @property
     def true_tilt_rad(self) -> np.ndarray:
@@ -202,7 +209,8 @@ class RigBatch:
     @property
     def rest_tilt_rad(self) -> np.ndarray:
         """Tilt (N, 2) the bodies settle to at the current slider positions."""
-        return self.tilt_of(rotation_matrices(self.w[:, 0], self.w[:, 1])[:, 2])
+        a, b = self.w[:, 0], self.w[:, 1]
+        return self.tilt_of(rotation_matrices(a, b, *_rotation_coefficients(a, b))[:, 2])
 
     def tilt_of(self, up: np.ndarray) -> np.ndarray:
         """[theta_x, theta_y] (N, 2) of world-up vectors (N, 3) in the body frames."""
@@ -223,7 +231,7 @@ class RigBatch:
     @property
     def angular_velocity_rad_s(self) -> np.ndarray:
         """Angular velocities (N, 3) in the body frame (rotation vector's right Jacobian)."""
-        return body_rates(*self.x[:, [2, 3, 6, 7]].T)
+        return body_rates(*self._coefficients, self.x[:, 6], self.x[:, 7])
 
     @property
     def acceleration_q(self) -> np.ndarray:
@@ -327,9 +335,13 @@ def _rotation_coefficients(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ..
     )
 
 
-def rotation_matrices(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula (N, 3, 3) for yaw-free rotation vectors (a, b, 0)."""
-    s, c1, _ = _rotation_coefficients(a, b)
+def rotation_matrices(
+    a: np.ndarray, b: np.ndarray, s: np.ndarray, c1: np.ndarray, _c2: object = None
+) -> np.ndarray:
+    """Rodrigues' formula (N, 3, 3) for yaw-free rotation vectors (a, b, 0).
+
+    s, c1 are the first two of ``_rotation_coefficients(a, b)``.
+    """
     r = np.empty((len(a), 3, 3))
     r[:, 0, 0] = 1.0 - c1 * b * b
     r[:, 0, 1] = r[:, 1, 0] = c1 * a * b
@@ -342,9 +354,19 @@ def rotation_matrices(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return r
 
 
-def body_rates(a: np.ndarray, b: np.ndarray, ad: np.ndarray, bd: np.ndarray) -> np.ndarray:
-    """Body angular velocities (N, 3) J_r(phi) phi' for phi = (a, b, 0), phi' = (ad, bd, 0)."""
-    _, c1, c2 = _rotation_coefficients(a, b)
+def body_rates(
+    a: np.ndarray,
+    b: np.ndarray,
+    _s: np.ndarray,
+    c1: np.ndarray,
+    c2: np.ndarray,
+    ad: np.ndarray,
+    bd: np.ndarray,
+) -> np.ndarray:
+    """Body angular velocities (N, 3) J_r(phi) phi' for phi = (a, b, 0), phi' = (ad, bd, 0).
+
+    The middle three are ``_rotation_coefficients(a, b)``.
+    """
     return np.stack(
         [
             ad + c2 * (-b * b * ad + a * b * bd),

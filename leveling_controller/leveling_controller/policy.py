@@ -239,7 +239,7 @@ class PolicyBatch:
         self.zero_output_mm = np.array(zero)[self.model_index]
         self.reconfigure(configs)
         self.state = np.full(n, _HOLD if enabled else _DISABLED)
-        self.reason = np.full(n, Reason.WAITING if enabled else Reason.DISABLED_AT_START)
+        self.reason = np.full(n, int(Reason.WAITING if enabled else Reason.DISABLED_AT_START))
         self.rejected_samples = np.zeros(n, dtype=np.int64)
         self.last_sample_s = np.full(n, math.nan)
         self._new_sample = np.zeros(n, dtype=bool)
@@ -264,6 +264,8 @@ class PolicyBatch:
 
     # ----------------------------------------------------------------- moving average
     def _clear(self, rows: np.ndarray) -> None:
+        if not rows.any():
+            return
         self._times[rows] = -math.inf
         self._filled[rows] = False
 
@@ -338,12 +340,9 @@ class PolicyBatch:
         no_sample = live & np.isnan(self.last_sample_s)
         rest = live & ~no_sample
         stale = rest & (t_s - self.last_sample_s > self._sample_timeout_s)
+        no_pos = rest & ~stale & ~pos_ok
+        cold = rest & ~stale & ~no_pos & ~self._warm(t_s)
         self._clear(stale)
-        rest &= ~stale
-        no_pos = rest & ~pos_ok
-        rest &= ~no_pos
-        cold = rest & ~self._warm(t_s)
-        rest &= ~cold
         for rows, why in (
             (no_sample, Reason.WAITING),
             (stale, Reason.STALE),
@@ -351,6 +350,7 @@ class PolicyBatch:
             (cold, Reason.FILLING),
         ):
             self._hold(rows, why)
+        rest &= ~(stale | no_pos | cold)
         fresh = rest & self._new_sample
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
         worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)
@@ -400,23 +400,28 @@ class PolicyBatch:
 
     # ----------------------------------------------------------------- helpers
     def _hold(self, rows: np.ndarray, why: Reason) -> None:
+        if not rows.any():
+            return
         entering = rows & (self.state != _HOLD)
         self._stop(entering, _HOLD, why)
         self._set(rows & ~entering, _HOLD, why)
 
     def _trip(self, rows: np.ndarray, why: Reason) -> None:
-        self._clear(rows)
-        self._stop(rows, _FAULT, why)
+        if rows.any():
+            self._clear(rows)
+            self._stop(rows, _FAULT, why)
 
     def _stop(self, rows: np.ndarray, state: int, why: Reason) -> None:
         self._set(rows, state, why)
         self._stop_pending |= rows
 
     def _set(self, rows: np.ndarray, state: int, why: Reason) -> None:
+        if not rows.any():
+            return
         if state in (_LEVELING, _LEVEL):
             self._stop_pending &= ~rows
-        self.state = np.where(rows, state, self.state)
-        self.reason = np.where(rows, why, self.reason)
+        self.state[rows] = state
+        self.reason[rows] = why
         self._reason_set |= rows
 
     def _clip(self, target_m: np.ndarray) -> np.ndarray:

@@ -3,9 +3,12 @@
 An `EpisodeSpec` says everything that makes one episode differ from another (controller,
 payload, start, sensor errors, gusts, seed); `simulate` runs a list of them and returns one
 `BatchResult` of arrays, episode by episode in the order given. Studies and experiments
-build specs and read results; how the episodes are stepped (one at a time here, or all at
-once in a batched simulator) is the simulator's business, and a result never depends on how
-a list is split into calls.
+build specs and read results. `simulate` steps all episodes of a call at once as arrays
+(cable_rig_sim.batch.RigBatch, angle_sensor_sim.model.InclinometerBatch,
+leveling_controller.policy.PolicyBatch: the same code the nodes and the lockstep runner run
+with N = 1). An episode's numbers depend only on its own spec and seed: they equal the same
+episode run alone, exactly for a batch of the same composition and to rounding (about 1e-13
+deg, from the network's matrix products over the batch) for any other split.
 
     result = simulate([EpisodeSpec("t2fnn", (5.8, 2.7), seed=1)])
     result.settle_s[0], result.true_deg[0]        # s, (K, 2) deg every sample_period_s
@@ -13,16 +16,18 @@ a list is split into calls.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache
 
 import numpy as np
 
-from angle_sensor_sim.model import InclinometerParams
+from angle_sensor_sim.model import InclinometerBatch, InclinometerParams
+from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.physics import RigParams
 from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode
-from leveling_controller.policy import InverseModel, load_inverse_model
+from leveling_controller.policy import InverseModel, PolicyBatch, load_inverse_model
 
 __all__ = ["NETWORKS", "BatchResult", "EpisodeSpec", "simulate"]
 
@@ -35,7 +40,9 @@ class EpisodeSpec:
     """One episode from rest. Angles in deg, lengths in m, forces in N.
 
     ``rig`` and ``sensor`` name further `RigParams` / `InclinometerParams` fields as
-    (name, value) pairs, for uncertainties a study sweeps beyond the common ones below.
+    (name, value) pairs, for uncertainties a study sweeps beyond the common ones below,
+    e.g. ``rig=(("unit_backlash_mm", 0.5),)``, ``sensor=(("drift_deg_per_sqrt_s", 0.01),
+    ("misalignment_deg", (0.2, -0.1, 1.0)))`` (docs/rig.md).
     """
 
     network: str
@@ -97,21 +104,100 @@ class BatchResult:
 
 
 def simulate(specs: Sequence[EpisodeSpec], sample_period_s: float = 0.1) -> BatchResult:
-    """Run every spec; all must share duration_s. Reference path: one lockstep episode each."""
+    """Run every spec, all at once as arrays; all must share duration_s.
+
+    Episodes whose rigs differ in ``physics_dt_s`` run as separate batches.
+    """
+    configs = _configs(specs)
+    order = sorted(range(len(specs)), key=lambda i: configs[i].rig.physics_dt_s)
+    groups: dict[float, list[int]] = {}
+    for i in order:
+        groups.setdefault(configs[i].rig.physics_dt_s, []).append(i)
+    parts = {}
+    for rows in groups.values():
+        parts[rows[0]] = (rows, _run_batch([specs[i] for i in rows], [configs[i] for i in rows]))
+    cfg = configs[0]
+    every = max(1, round(sample_period_s / cfg.physics_dt_s))
+    n = len(specs)
+    steps = round(cfg.duration_s / cfg.physics_dt_s)
+    true_deg = np.empty((steps, n, 2))
+    t_s = np.empty(steps)
+    for rows, (t, tilt) in parts.values():
+        true_deg[:, rows] = tilt
+        t_s = t
+    return _result(t_s, true_deg, every)
+
+
+def _configs(specs: Sequence[EpisodeSpec]) -> list[EpisodeConfig]:
     if not specs:
         raise ValueError("simulate needs at least one episode")
     if len({s.duration_s for s in specs}) != 1:
         raise ValueError("all episodes of one call must have the same duration_s")
-    rows = []
-    for spec in specs:
-        cfg = spec.episode_config()
-        result = run_episode(network(spec.model_path, spec.network), cfg)
-        every = max(1, round(sample_period_s / cfg.physics_dt_s))
-        rows.append((result.t_s[every - 1 :: every], result.true_deg[every - 1 :: every]))
-        rows[-1] += (result.settling_time_s(SETTLE_TOL_DEG), result.final_true_deg)
+    return [s.episode_config() for s in specs]
+
+
+def _run_batch(
+    specs: Sequence[EpisodeSpec], configs: Sequence[EpisodeConfig]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The lockstep loop of `lockstep.run_loop`, for N episodes at once.
+
+    Returns the step times (K,) and the true tilt (K, N, 2) in deg after every step.
+    """
+    keys = sorted({(s.model_path, s.network) for s in specs})
+    models = [network(*k) for k in keys]
+    index = [keys.index((s.model_path, s.network)) for s in specs]
+    seeds = [c.seed for c in configs]
+    rig = RigBatch([c.rig for c in configs], seeds)
+    sensor = InclinometerBatch([c.sensor for c in configs], seeds)
+    policy = PolicyBatch(models, [c.policy for c in configs], index)
+    cfg = configs[0]
+    dt_s, period_s = cfg.physics_dt_s, 1.0 / cfg.control_rate_hz
+    steps = round(cfg.duration_s / dt_s)
+    t_s = np.empty(steps)
+    true_deg = np.empty((steps, rig.n, 2))
+    pos_ok = np.ones(rig.n, dtype=bool)
+    next_tick_s = rig.time_s
+    for i in range(steps):
+        rig.step(dt_s)
+        now = rig.time_s
+        reading = sensor.update(now, rig.specific_force_m_s2)
+        present = ~np.isnan(reading[:, 0])
+        if present.any():
+            policy.add_samples(now, reading, present)
+        if now >= next_tick_s - 1e-9:
+            next_tick_s += period_s * max(1, math.floor((now - next_tick_s) / period_s) + 1)
+            decision = policy.step(now, rig.u, pos_ok)
+            send = np.flatnonzero(~np.isnan(decision.target_m[:, 0]))
+            if len(send):
+                rig.command(decision.target_m[send], send)
+        t_s[i] = now
+        true_deg[i] = rig.true_tilt_rad
+    return t_s, np.degrees(true_deg)
+
+
+def _result(t_s: np.ndarray, true_deg: np.ndarray, every: int) -> BatchResult:
+    """BatchResult from the per-step times (K,) and true tilts (K, N, 2)."""
+    outside = np.max(np.abs(true_deg), axis=2) >= SETTLE_TOL_DEG  # (K, N)
+    k = len(t_s)
+    last = k - 1 - np.argmax(outside[::-1], axis=0)  # last step outside, per episode
+    settle = np.where(last == k - 1, math.inf, t_s[np.minimum(last + 1, k - 1)])
+    settle = np.where(outside.any(axis=0), settle, 0.0)
     return BatchResult(
-        t_s=rows[0][0].copy(),
-        true_deg=np.stack([r[1] for r in rows]),
-        settle_s=np.array([r[2] for r in rows], dtype=float),
-        final_true_deg=np.stack([r[3] for r in rows]),
+        t_s=t_s[every - 1 :: every].copy(),
+        true_deg=np.ascontiguousarray(np.swapaxes(true_deg[every - 1 :: every], 0, 1)),
+        settle_s=settle.astype(float),
+        final_true_deg=true_deg[-1].copy(),
     )
+
+
+def _reference_simulate(specs: Sequence[EpisodeSpec], sample_period_s: float = 0.1) -> BatchResult:
+    """The per-episode path (one `lockstep.run_episode` each), for the equality test and
+    the benchmark baseline only."""
+    configs = _configs(specs)
+    results = [
+        run_episode(network(s.model_path, s.network), c)
+        for s, c in zip(specs, configs, strict=True)
+    ]
+    every = max(1, round(sample_period_s / configs[0].physics_dt_s))
+    true_deg = np.stack([r.true_deg for r in results], axis=1)
+    return _result(results[0].t_s, true_deg, every)
