@@ -155,6 +155,8 @@ class InclinometerBatch:
             self._last_sample_s = np.zeros(n)
             self.rejected_inputs = np.zeros(n, dtype=np.int64)
             self.dropouts = np.zeros(n, dtype=np.int64)
+            self._all = np.ones(n, dtype=bool)
+            self._latest_s = -math.inf
             return
         for i in np.flatnonzero(rows) if rows.dtype == bool else rows:
             self._rng[i] = np.random.default_rng(self.seeds[i])
@@ -164,6 +166,7 @@ class InclinometerBatch:
         self._last_t_s[rows] = -math.inf
         self._next_index[rows] = 0
         self.drift_deg[rows] = 0.0
+        self._latest_s = float(np.max(self._last_t_s))
         self.rejected_inputs[rows] = 0
         self.dropouts[rows] = 0
 
@@ -181,15 +184,18 @@ class InclinometerBatch:
         not fed to its filter). A time stamp going backwards restarts that row.
         """
         f = np.asarray(specific_force_m_s2, dtype=float)
-        ok = np.all(np.isfinite(f), axis=1) & math.isfinite(t_s)
         out = np.full((self.n, 2), math.nan)
-        if not ok.all():
+        if math.isfinite(t_s) and np.isfinite(f).all():
+            ok = self._all
+        else:
+            ok = np.all(np.isfinite(f), axis=1) & math.isfinite(t_s)
             self.rejected_inputs += ~ok
             if not ok.any():
                 return out
-        back = ok & (t_s < self._last_t_s)
-        if back.any():
+        if t_s < self._latest_s:  # some row's time went backwards: restart those rows
+            back = ok & (t_s < self._last_t_s)
             self.reset(np.flatnonzero(back))
+        self._latest_s = t_s
         raw = self.raw_angles_deg(f if ok.all() else np.where(ok[:, None], f, 0.0))
         # Exact discretisation of the first-order low-pass over the actual interval; a row's
         # first input starts its filter settled, with no start-up transient.

@@ -78,7 +78,7 @@ class RigBatch:
         self._mount_from_cog = -self.bridle.cog_at_zero_m  # mount at the body origin
         a, b_w, b_f = continuous(self.model)
         self._accel_x, self._accel_w, self._accel_f = a[:, 4:], b_w[:, 4:], b_f[:, 4:]
-        self._disc: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._disc: dict[float, np.ndarray] = {}
         self._rest_hook = solve_bridle(self.bridle, np.zeros((len(params), 2))).hook_m
         self.reset()
 
@@ -86,11 +86,12 @@ class RigBatch:
     def n(self) -> int:
         return len(self.params)
 
-    def _discretisation(self, h_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def _discretisation(self, h_s: float) -> np.ndarray:
+        """[phi, gamma_w, gamma_dw, gamma_f] (N, 8, 14) for substeps of h_s."""
         key = round(h_s, 12)
         if key not in self._disc:
             d = discretise(self.model, h_s)
-            self._disc[key] = (d.phi, np.concatenate([d.gamma_w, d.gamma_dw, d.gamma_f], axis=2))
+            self._disc[key] = np.concatenate([d.phi, d.gamma_w, d.gamma_dw, d.gamma_f], axis=2)
         return self._disc[key]
 
     # ----------------------------------------------------------------- commands
@@ -139,10 +140,12 @@ class RigBatch:
         """Advance every rig by dt_s in equal substeps no longer than ``physics_dt_s``."""
         n_sub = max(1, math.ceil(dt_s / self.physics_dt_s - 1e-9))
         h = dt_s / n_sub
-        phi, gamma = self._discretisation(h)
-        u, v, x, w = self.u, self.v, self.x, self.w
+        transition = self._discretisation(h)
+        u, v, w = self.u, self.v, self.w
         slider, target = self.slider, self.target
-        inputs = np.zeros((self.n, 6))
+        # The state and its inputs side by side: [x, w, w_next - w, gust force] (N, 14).
+        state = np.zeros((self.n, 14))
+        state[:, :8] = self.x
         for _ in range(n_sub):
             if not np.array_equal(u, target) or v.any():  # idle units stay exactly put
                 u, v = unit_step(u, v, target, h, self._vmax, self._amax)
@@ -151,12 +154,14 @@ class RigBatch:
             new_slider = backlash(slider, u, self._play) if self._has_play else u
             w_next = self._track(slider, new_slider, w)
             slider = new_slider
-            inputs[:, :2] = w
-            inputs[:, 2:4] = w_next - w
+            state[:, 8:10] = w
+            state[:, 10:12] = w_next - w
             if len(self._windy):
-                inputs[:, 4:] = self._gust()
-            x = (phi @ x[:, :, None] + gamma @ inputs[:, :, None])[:, :, 0]
+                state[:, 12:] = self._gust()
+            state[:, :8] = np.einsum("nij,nj->ni", transition, state)
             w = w_next
+        x = state[:, :8].copy()
+        inputs = state[:, 8:]
         self.u, self.v, self.x, self.w = u, v, x, w
         self.slider = slider
         self.force_n = inputs[:, 4:].copy()
@@ -253,18 +258,19 @@ class RigBatch:
     def _specific_force(self) -> np.ndarray:
         r = self.rotation_matrix
         qdd = self.acceleration_q
-        c = (r @ self._mount_from_cog[:, :, None])[..., 0]  # G -> mount, world frame
-        omega = (r @ self.angular_velocity_rad_s[:, :, None])[..., 0]
-        # a = s'' + alpha x c + omega x (omega x c), alpha = (r_x'', r_y'', 0)
-        cx, cy, cz = c.T
-        wx, wy, wz = omega.T
-        vx, vy, vz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx
-        axdd, aydd = qdd[:, 2], qdd[:, 3]
-        acc = np.empty((self.n, 3))
-        acc[:, 0] = qdd[:, 0] + aydd * cz + (wy * vz - wz * vy)
-        acc[:, 1] = qdd[:, 1] - axdd * cz + (wz * vx - wx * vz)
-        acc[:, 2] = axdd * cy - aydd * cx + (wx * vy - wy * vx) + self._gravity
-        return (np.swapaxes(r, 1, 2) @ acc[:, :, None])[..., 0]
+        c = np.einsum("nij,nj->ni", r, self._mount_from_cog)  # G -> mount, world frame
+        omega = np.einsum("nij,nj->ni", r, self.angular_velocity_rad_s)
+        # a = s'' + alpha x c + omega x (omega x c), alpha = (r_x'', r_y'', 0), and
+        # omega x (omega x c) = omega (omega . c) - c |omega|^2.
+        acc = (
+            omega * np.sum(omega * c, axis=1)[:, None] - c * np.sum(omega * omega, axis=1)[:, None]
+        )
+        acc[:, :2] += qdd[:, :2]
+        acc[:, 2] += self._gravity
+        acc[:, 0] += qdd[:, 3] * c[:, 2]
+        acc[:, 1] -= qdd[:, 2] * c[:, 2]
+        acc[:, 2] += qdd[:, 2] * c[:, 1] - qdd[:, 3] * c[:, 0]
+        return np.einsum("nji,nj->ni", r, acc)
 
     @property
     def mechanical_energy_j(self) -> np.ndarray:

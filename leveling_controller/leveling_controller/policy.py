@@ -352,6 +352,10 @@ class PolicyBatch:
             self._hold(rows, why)
         rest &= ~(stale | no_pos | cold)
         fresh = rest & self._new_sample
+        target = np.full((n, 2), math.nan)
+        if not fresh.any():  # nothing to decide: at most a pending stop
+            none = np.zeros(n, dtype=bool)
+            return self._finish(unit_pos_m, pos_ok, target, nan2, nan2, nan2, nan2, none)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
         worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)
         fault = fresh & (worst > self._fault_limit_deg)
@@ -366,7 +370,7 @@ class PolicyBatch:
         )
         self._set(level, _LEVEL, Reason.LEVEL)
         act = fresh & ~fault & ~level
-        target, u_mm, lower, upper = nan2.copy(), nan2.copy(), nan2.copy(), nan2.copy()
+        u_mm, lower, upper = nan2, nan2, nan2
         saturated = np.zeros(n, dtype=bool)
         if act.any():
             lower, upper = self._evaluate(act, theta)
@@ -377,7 +381,20 @@ class PolicyBatch:
             saturated = act & np.any(clipped != wanted, axis=1)
             target = np.where(act[:, None], clipped, math.nan)
             self._set(act, _LEVELING, Reason.LEVELING)
-        self._new_sample = np.zeros(n, dtype=bool)
+        return self._finish(unit_pos_m, pos_ok, target, u_mm, lower, upper, theta, saturated)
+
+    def _finish(
+        self,
+        unit_pos_m: np.ndarray,
+        pos_ok: np.ndarray,
+        target: np.ndarray,
+        u_mm: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        theta: np.ndarray,
+        saturated: np.ndarray,
+    ) -> BatchDecision:
+        self._new_sample = np.zeros(self.n, dtype=bool)
         stop = self._stop_pending & pos_ok
         if stop.any():
             self._stop_pending &= ~stop
