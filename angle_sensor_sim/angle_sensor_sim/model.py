@@ -120,7 +120,7 @@ class InclinometerBatch:
         axes = [sensor_axes(p) for p in params]
         self._axes = np.array(axes)  # (N, 2, 3): rows read theta_x, theta_y
         col = np.array
-        self._g = col([p.gravity_m_s2 for p in params])
+        self._inv_g = 1.0 / col([p.gravity_m_s2 for p in params])[:, None]
         self._tau_s = col([1.0 / (2.0 * math.pi * p.lowpass_hz) for p in params])
         self._period_s = col([1.0 / p.rate_hz for p in params])
         self._noise_std = col([p.noise_std_deg for p in params])[:, None]
@@ -156,6 +156,8 @@ class InclinometerBatch:
             self.rejected_inputs = np.zeros(n, dtype=np.int64)
             self.dropouts = np.zeros(n, dtype=np.int64)
             self._all = np.ones(n, dtype=bool)
+            self._none = np.full((n, 2), math.nan)
+            self._none.flags.writeable = False
             self._latest_s = -math.inf
             return
         for i in np.flatnonzero(rows) if rows.dtype == bool else rows:
@@ -172,9 +174,8 @@ class InclinometerBatch:
 
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] (N, 2) from specific forces (N, 3)."""
-        f = specific_force_m_s2[:, None, :]
-        sines = np.sum(self._axes * f, axis=2) / self._g[:, None]  # (N, 2)
-        return np.degrees(np.arcsin(np.clip(sines, -1.0, 1.0)))
+        sines = np.einsum("nki,ni->nk", self._axes, specific_force_m_s2) * self._inv_g
+        return np.degrees(np.arcsin(np.minimum(np.maximum(sines, -1.0), 1.0)))
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Feed one accelerometer sample per row; returns (N, 2) deg, NaN where none is due.
@@ -184,7 +185,7 @@ class InclinometerBatch:
         not fed to its filter). A time stamp going backwards restarts that row.
         """
         f = np.asarray(specific_force_m_s2, dtype=float)
-        out = np.full((self.n, 2), math.nan)
+        out = self._none  # read-only NaN rows; a fresh array once a sample is due
         if math.isfinite(t_s) and np.isfinite(f).all():
             ok = self._all
         else:
@@ -219,7 +220,7 @@ class InclinometerBatch:
         # Skip grid points that passed without an input (input slower than the output rate).
         index = ((t_s - self._t0_s + _TIME_TOL_S) / self._period_s).astype(np.int64) + 1
         self._next_index = np.where(due, index, self._next_index)
-        return self._sample(t_s, due, out)
+        return self._sample(t_s, due, np.full((self.n, 2), math.nan))
 
     def _sample(self, t_s: float, due: np.ndarray, out: np.ndarray) -> np.ndarray:
         rows = np.flatnonzero(due)

@@ -76,6 +76,7 @@ class RigBatch:
         self._windy = np.flatnonzero(self._wind > 0.0)
         self._gravity = col([p.gravity_m_s2 for p in params])
         self._mount_from_cog = -self.bridle.cog_at_zero_m  # mount at the body origin
+        self._diagonals = np.stack([self.bridle.e2, self.bridle.e1], axis=1)  # theta_x, theta_y
         a, b_w, b_f = continuous(self.model)
         self._accel_x, self._accel_w, self._accel_f = a[:, 4:], b_w[:, 4:], b_f[:, 4:]
         self._disc: dict[float, np.ndarray] = {}
@@ -108,6 +109,7 @@ class RigBatch:
         self.slider = np.zeros((n, 2))  # where the sliders (and cables) are
         self._hook = self._rest_hook.copy()
         self._settled = np.ones(n, dtype=bool)
+        self._all_settled = True
         self.w = self._rest_rotation(self.slider, self._hook)
         self.x = np.zeros((n, 8))
         self.x[:, 2:4] = self.w
@@ -147,7 +149,7 @@ class RigBatch:
         state = np.zeros((self.n, 14))
         state[:, :8] = self.x
         for _ in range(n_sub):
-            if not np.array_equal(u, target) or v.any():  # idle units stay exactly put
+            if (u != target).any() or v.any():  # idle units stay exactly put
                 u, v = unit_step(u, v, target, h, self._vmax, self._amax)
                 # Hard stop at the stroke ends (the profile never reaches it for clamped targets).
                 u = np.minimum(np.maximum(u, -self._stroke), self._stroke)
@@ -171,12 +173,14 @@ class RigBatch:
     def _track(self, old_slider: np.ndarray, slider: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Rest rotations (N, 2) at the new slider positions: one Newton iteration per row
         whose slider moved or whose equilibrium has not settled yet; the rest keep theirs."""
-        todo = np.any(slider != old_slider, axis=1) | ~self._settled
-        if not todo.any():
+        moved = slider != old_slider
+        if self._all_settled and not moved.any():
             return w
+        todo = np.any(moved, axis=1) | ~self._settled
         rows = None if todo.all() else np.flatnonzero(todo)
         self._hook, step_m = track_bridle(self.bridle, slider, self._hook, rows)
         self._settled = np.where(todo, step_m < SETTLED_STEP_M, self._settled)
+        self._all_settled = bool(self._settled.all())
         return self._rest_rotation(slider, self._hook)
 
     def _gust(self) -> np.ndarray:
@@ -219,10 +223,7 @@ class RigBatch:
 
     def tilt_of(self, up: np.ndarray) -> np.ndarray:
         """[theta_x, theta_y] (N, 2) of world-up vectors (N, 3) in the body frames."""
-        b = self.bridle
-        return np.stack(
-            [np.arcsin(np.sum(up * b.e2, axis=1)), np.arcsin(np.sum(up * b.e1, axis=1))], axis=1
-        )
+        return np.arcsin(np.einsum("nki,ni->nk", self._diagonals, up))
 
     @property
     def orientation_xyzw(self) -> np.ndarray:
@@ -316,6 +317,7 @@ class RigBatch:
         self.slider = old.slider.copy()
         self._hook = solve_bridle(self.bridle, self.slider).hook_m
         self._settled = np.ones(self.n, dtype=bool)
+        self._all_settled = True
         self.w = self._rest_rotation(self.slider, self._hook)
         w_rate = self.rest_rotation_rate()
         ell = self.model.hook_above_cog_m[:, None]
