@@ -229,26 +229,34 @@ def track_bridle(
     The incremental solve of the stepping loop (Newton continuation along the units' path):
     a unit moves at most a few hundredths of a mm per physics step, so one iteration from
     the previous equilibrium lands within about 1e-9 m of the new one, and the iterations
-    of the following steps remove what is left. Only ``rows`` (an index array; None: all)
-    are updated, each on its own data alone. Returns the new h and each row's Newton step
-    length in m (0 for rows not updated).
+    of the following steps remove what is left. Where the step would make a leg change
+    between taut and slack (a kink of the energy, where the local quadratic model does not
+    hold and plain Newton can cycle), that row is solved to convergence by the damped
+    solver instead. Only ``rows`` (an index array; None: all) are updated, each on its own
+    data alone. Returns the new h and each row's Newton step length in m (0 elsewhere).
     """
     h = np.array(h, float)
     step_m = np.zeros(len(h))
-    if rows is None:
-        sub, hs, us = b, h, u
-    else:
-        sub, hs, us = b.take(rows), h[rows], u[rows]
-    grad, hess = _gradient_hessian(sub, hs, sub.lengths_m(us), sub.cog_m(us))
-    step = np.linalg.solve(hess, grad[..., None])[..., 0]
-    size = np.max(np.abs(step), axis=1)
-    if rows is None:
-        h -= step
-        step_m = size
-    else:
-        h[rows] = hs - step
-        step_m[rows] = size
+    idx = np.arange(len(h)) if rows is None else rows
+    sub = b if rows is None else b.take(rows)
+    hs, us = h[idx], u[idx]
+    lengths, g = sub.lengths_m(us), sub.cog_m(us)
+    grad, hess = _gradient_hessian(sub, hs, lengths, g)
+    new = hs - np.linalg.solve(hess, grad[..., None])[..., 0]
+    taut_before = _leg_lengths(sub, hs) > lengths
+    taut_after = _leg_lengths(sub, new) > lengths
+    kink = np.any(taut_before != taut_after, axis=1)
+    if kink.any():
+        k = np.flatnonzero(kink)
+        new[k] = solve_bridle(sub.take(k), us[k], hs[k]).hook_m
+    h[idx] = new
+    step_m[idx] = np.max(np.abs(new - hs), axis=1)
     return h, step_m
+
+
+def _leg_lengths(b: Bridle, h: np.ndarray) -> np.ndarray:
+    diff = h[:, None, :] - b.corners_m
+    return np.sqrt(np.einsum("nij,nij->ni", diff, diff))
 
 
 # A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
