@@ -241,24 +241,42 @@ def track_bridle(
     sub = b if rows is None else b.take(rows)
     hs, us = h[idx], u[idx]
     lengths, g = sub.lengths_m(us), sub.cog_m(us)
-    grad, hess = _gradient_hessian(sub, hs, lengths, g)
-    new = hs - np.linalg.solve(hess, grad[..., None])[..., 0]
-    taut_before = _leg_lengths(sub, hs) > lengths
-    taut_after = _leg_lengths(sub, new) > lengths
-    kink = np.any(taut_before != taut_after, axis=1)
-    if kink.any():
-        k = np.flatnonzero(kink)
-        new[k] = solve_bridle(sub.take(k), us[k], hs[k]).hook_m
+    new = hs - _newton_step(sub, hs, lengths, g)
+    # Across a kink (a leg turns taut or slack) the local quadratic model changes: iterate
+    # such rows on until their active set holds, and where plain Newton keeps switching
+    # (it can cycle between the two sides) let the damped solver finish the row.
+    kink = np.flatnonzero(np.any(_taut(sub, hs, lengths) != _taut(sub, new, lengths), axis=1))
+    for _ in range(KINK_ITERATIONS):
+        if not len(kink):
+            break
+        at, old = sub.take(kink), new[kink]
+        new[kink] = old - _newton_step(at, old, lengths[kink], g[kink])
+        switched = np.any(
+            _taut(at, old, lengths[kink]) != _taut(at, new[kink], lengths[kink]), axis=1
+        )
+        kink = kink[switched | (np.max(np.abs(new[kink] - old), axis=1) > KINK_TOL_M)]
+    if len(kink):
+        new[kink] = solve_bridle(sub.take(kink), us[kink]).hook_m
     h[idx] = new
     step_m[idx] = np.max(np.abs(new - hs), axis=1)
     return h, step_m
 
 
-def _leg_lengths(b: Bridle, h: np.ndarray) -> np.ndarray:
+def _newton_step(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> np.ndarray:
+    grad, hess = _gradient_hessian(b, h, lengths, g)
+    return np.linalg.solve(hess, grad[..., None])[..., 0]
+
+
+def _taut(b: Bridle, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Which legs (N, 4) are stretched at hook positions h."""
     diff = h[:, None, :] - b.corners_m
-    return np.sqrt(np.einsum("nij,nij->ni", diff, diff))
+    return np.einsum("nij,nij->ni", diff, diff) > lengths * lengths
 
 
+# A row that crossed a kink iterates until its active set holds and its step is below
+# KINK_TOL_M (then it is converged to ~1e-18 m), at most KINK_ITERATIONS times.
+KINK_ITERATIONS = 6
+KINK_TOL_M = 1e-9
 # A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
 SETTLED_STEP_M = 1e-12
 

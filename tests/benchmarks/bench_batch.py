@@ -1,0 +1,107 @@
+"""Batched simulator throughput against the per-episode lockstep path, measured in one run.
+
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python -m tests.benchmarks.bench_batch`` (or
+``make bench BENCH=bench_batch``). Episodes: 20 s closed loop (rig physics 5 ms substeps of
+10 ms steps, sensor 20 Hz, controller 50 Hz), each with its own payload (mass 20-80 kg,
+CoG 0.1-0.5 m deep, start within +-5.5 deg), seed, noise and network (T2FNN and T1FNN
+alternating). Rig construction (CoG solve, statics, body model) is inside every timing.
+Targets (issue 13): >= 200 episodes/s batched at N = 1000 on one core, >= 50x real time for
+a single episode.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cable_rig_sim.batch import RigBatch
+from cable_rig_sim.physics import RigParams
+from leveling_controller.evaluation.episodes import EpisodeSpec, _reference_simulate, simulate
+
+EPISODE_S = 20.0
+
+
+def specs(n: int, seed: int = 5) -> list[EpisodeSpec]:
+    rng = np.random.default_rng(seed)
+    return [
+        EpisodeSpec(
+            ("t2fnn", "t1fnn")[i % 2],
+            (float(rng.uniform(-5.5, 5.5)), float(rng.uniform(-5.5, 5.5))),
+            seed=i,
+            payload_mass_kg=float(rng.uniform(20.0, 80.0)),
+            cog_depth_m=float(rng.uniform(0.1, 0.5)),
+            duration_s=EPISODE_S,
+        )
+        for i in range(n)
+    ]
+
+
+def timed(run: object) -> float:
+    start = time.perf_counter()
+    run()  # type: ignore[operator]
+    return time.perf_counter() - start
+
+
+def physics_step_error() -> tuple[float, float]:
+    """Max |true tilt| and |accelerometer angle| difference (deg), 5 ms against 0.5 ms."""
+    rng = np.random.default_rng(3)
+    base = [
+        RigParams(
+            payload_mass_kg=float(rng.uniform(20, 80)),
+            cog_offset_m=(0.0, 0.0, -float(rng.uniform(0.1, 0.5))),
+            initial_tilt_deg=(float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5))),
+        )
+        for _ in range(16)
+    ]
+    targets = rng.uniform(-0.06, 0.06, (16, 2))
+    traces = []
+    for dt in (0.005, 0.0005):
+        rig = RigBatch([RigParams(**{**p.__dict__, "physics_dt_s": dt}) for p in base], [0] * 16)
+        rows = []
+        for k in range(1000):
+            if k == 50:
+                rig.command(targets)
+            rig.step(0.01)
+            f = rig.specific_force_m_s2
+            accel = np.degrees(np.arcsin(np.einsum("nki,ni->nk", rig._diagonals, f) / 9.81))
+            rows.append(np.hstack([np.degrees(rig.true_tilt_rad), accel]))
+        traces.append(np.array(rows))
+    err = np.abs(traces[0] - traces[1])
+    return float(err[..., :2].max()), float(err[..., 2:].max())
+
+
+def main() -> None:
+    simulate(specs(2))  # warm: model loads, code paths
+    many = specs(1000)
+    n_ref = 6
+    ref_wall = timed(lambda: _reference_simulate(many[:n_ref]))
+    ref_rate = n_ref / ref_wall
+    print(
+        f"per-episode lockstep path (reference): {ref_rate:7.2f} episodes/s "
+        f"({EPISODE_S * ref_rate:5.1f}x real time), {n_ref} episodes"
+    )
+    singles = many[:n_ref]
+    single_wall = timed(lambda: [simulate([s]) for s in singles])
+    single_rate = n_ref / single_wall
+    print(
+        f"batched engine, one episode per call:  {single_rate:7.2f} episodes/s "
+        f"({EPISODE_S * single_rate:5.1f}x real time; target 50x)  "
+        f"ratio {single_rate / ref_rate:5.2f} x reference"
+    )
+    wall = timed(lambda: simulate(many))
+    rate = len(many) / wall
+    print(
+        f"batched engine, N = {len(many)} distinct payloads: {rate:7.1f} episodes/s "
+        f"({wall:5.2f} s wall; target 200/s)  ratio {rate / ref_rate:6.1f} x reference"
+    )
+    true_err, accel_err = physics_step_error()
+    print(
+        f"physics step {RigParams().physics_dt_s * 1e3:g} ms; max error against 0.5 ms over 16 "
+        f"payloads, 10 s with a move: true tilt {true_err:.4f} deg, "
+        f"accelerometer angle {accel_err:.4f} deg"
+    )
+
+
+if __name__ == "__main__":
+    main()
