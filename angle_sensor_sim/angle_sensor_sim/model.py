@@ -37,12 +37,6 @@ class InclinometerParams:
     range_deg: float = 30.0
     dropout_probability: float = 0.0
     gravity_m_s2: float = 9.81
-    # Bias instability as a random walk (off by default): the bias of each axis drifts by
-    # drift_deg_per_sqrt_s * sqrt(t) (one sigma) from 0 at the first sample.
-    drift_deg_per_sqrt_s: float = 0.0
-    # Mounting misalignment (off by default): rotation vector [about x, y, z] of the sensor
-    # frame on the body, deg. A level table reads asin(z . R e_k) on each axis.
-    misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # Mount geometry: the two diagonals of the worktable (same defaults as the rig).
     half_length_m: float = 0.5
     half_width_m: float = 0.3
@@ -59,7 +53,7 @@ class InclinometerParams:
         for name in ("half_length_m", "half_width_m"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("noise_std_deg", "resolution_deg", "drift_deg_per_sqrt_s"):
+        for name in ("noise_std_deg", "resolution_deg"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.dropout_probability < 1.0:
@@ -76,16 +70,39 @@ class InclinometerParams:
                 f"bias_deg must be [theta_x, theta_y] within +-{MAX_BIAS_DEG} deg, "
                 f"got {self.bias_deg}"
             )
-        if len(self.misalignment_deg) != 3 or max(abs(m) for m in self.misalignment_deg) > 10.0:
-            raise ValueError(
-                "misalignment_deg must be [about x, y, z] within +-10 deg, "
-                f"got {self.misalignment_deg}"
-            )
         if self.range_deg > 90.0:
             raise ValueError(f"range_deg must be at most 90, got {self.range_deg}")
 
 
-def sensor_axes(p: InclinometerParams) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class SensorErrors:
+    """Errors of a real installation beyond the datasheet's white noise and fixed bias.
+
+    Both are off by default. They are not ROS parameters of `angle_sensor_sim` (yet): the
+    batched studies set them per episode.
+    """
+
+    # Bias instability as a random walk: the bias of each axis drifts by
+    # drift_deg_per_sqrt_s * sqrt(t) (one sigma) from 0 at the first sample.
+    drift_deg_per_sqrt_s: float = 0.0
+    # Mounting misalignment: rotation vector [about x, y, z] of the sensor frame on the
+    # body, deg. A level table reads asin(z . R e_k) on each axis.
+    misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        drift = self.drift_deg_per_sqrt_s
+        if not (isinstance(drift, int | float) and math.isfinite(drift) and drift >= 0.0):
+            raise ValueError(f"drift_deg_per_sqrt_s must be a finite number >= 0, got {drift!r}")
+        mis = self.misalignment_deg
+        if (
+            len(mis) != 3
+            or not all(isinstance(m, int | float) and math.isfinite(m) for m in mis)
+            or max(abs(m) for m in mis) > 10.0
+        ):
+            raise ValueError(f"misalignment_deg must be [about x, y, z] within +-10 deg, got {mis}")
+
+
+def sensor_axes(p: InclinometerParams, errors: SensorErrors) -> tuple[np.ndarray, np.ndarray]:
     """Sensitive axes in the body frame of the sensors reading theta_x and theta_y.
 
     Nominally the diagonals e2 = (-a, b)/d and e1 = (a, b)/d; a misalignment rotates both
@@ -94,7 +111,7 @@ def sensor_axes(p: InclinometerParams) -> tuple[np.ndarray, np.ndarray]:
     d = math.hypot(p.half_length_m, p.half_width_m)
     a, b = p.half_length_m / d, p.half_width_m / d
     e1, e2 = np.array([a, b, 0.0]), np.array([-a, b, 0.0])
-    r = np.radians(np.asarray(p.misalignment_deg, float))
+    r = np.radians(np.asarray(errors.misalignment_deg, float))
     angle = float(np.linalg.norm(r))
     if angle == 0.0:
         return e2, e1
@@ -112,12 +129,20 @@ class InclinometerBatch:
 
     _BLOCK = 256  # random draws are made in blocks, consumed one sample at a time
 
-    def __init__(self, params: Sequence[InclinometerParams], seeds: Sequence[int]) -> None:
+    def __init__(
+        self,
+        params: Sequence[InclinometerParams],
+        seeds: Sequence[int],
+        errors: Sequence[SensorErrors] | None = None,
+    ) -> None:
         if len(params) != len(seeds) or not params:
             raise ValueError(f"need one seed per sensor, got {len(params)} and {len(seeds)}")
         self.params = list(params)
         self.seeds = [int(s) for s in seeds]
-        axes = [sensor_axes(p) for p in params]
+        self.errors = [SensorErrors()] * len(params) if errors is None else list(errors)
+        if len(self.errors) != len(params):
+            raise ValueError(f"need one SensorErrors per sensor, got {len(self.errors)}")
+        axes = [sensor_axes(p, e) for p, e in zip(params, self.errors, strict=True)]
         self._axes = np.array(axes)  # (N, 2, 3): rows read theta_x, theta_y
         col = np.array
         self._inv_g = 1.0 / col([p.gravity_m_s2 for p in params])[:, None]
@@ -129,7 +154,7 @@ class InclinometerBatch:
         self._resolution = col([p.resolution_deg for p in params])[:, None]
         self._quantised = bool(np.any(self._resolution > 0.0))
         self._dropout = col([p.dropout_probability for p in params])
-        self._drift = col([p.drift_deg_per_sqrt_s for p in params])
+        self._drift = col([e.drift_deg_per_sqrt_s for e in self.errors])
         self.reset()
 
     @property
@@ -255,9 +280,12 @@ class InclinometerBatch:
 class Inclinometer:
     """Stateful model of one sensor pair; deterministic for a given seed (N = 1 batch)."""
 
-    def __init__(self, params: InclinometerParams, seed: int = 0) -> None:
+    def __init__(
+        self, params: InclinometerParams, seed: int = 0, errors: SensorErrors | None = None
+    ) -> None:
         self.params = params
-        self._batch = InclinometerBatch([params], [seed])
+        self.errors = errors or SensorErrors()
+        self._batch = InclinometerBatch([params], [seed], [self.errors])
 
     def reset(self) -> None:
         """Forget the filter state and the sample clock; re-seed the noise."""

@@ -3,6 +3,8 @@ and the play (backlash) of the lead screw between the motor and the slider."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 
@@ -39,6 +41,19 @@ def unit_step(
     # Only by rounding: the rule never aims past the target.
     new_pos = np.where((target - new_pos) * err < 0.0, target, new_pos)
     return np.where(arrived, target, new_pos), np.where(arrived, 0.0, new_vel)
+
+
+MAX_BACKLASH_MM = 10.0
+
+
+def check_backlash_mm(values: Sequence[float]) -> np.ndarray:
+    """Lead-screw plays in mm as an array; ValueError unless each is finite, 0 to 10 mm."""
+    play = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(play)) or np.any(play < 0.0) or np.any(play > MAX_BACKLASH_MM):
+        raise ValueError(
+            f"unit_backlash_mm must be finite, 0 to {MAX_BACKLASH_MM:g} mm, got {play.tolist()}"
+        )
+    return play
 
 
 def backlash(slider_m: np.ndarray, motor_m: np.ndarray, play_m: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cable_rig_sim.actuators import backlash, unit_step
+from cable_rig_sim.actuators import backlash, check_backlash_mm, unit_step
 from cable_rig_sim.dynamics import BodyModel, build_body_models, continuous, discretise
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.statics import (
@@ -43,6 +43,8 @@ class RigBatch:
         seeds: one seed per rig (its gust stream depends on nothing else).
         cog_offsets_m: payload CoGs (N, 3) to use as they are; None resolves them from
             the params (``initial_tilt_deg``), all rows at once.
+        unit_backlash_mm: play of the units' lead screws per rig, mm (None: none). Off by
+            default and not (yet) a RigParams field, so the ROS node runs without it.
 
     Raises:
         ValueError: lengths differ or the physics steps differ.
@@ -54,6 +56,7 @@ class RigBatch:
         params: Sequence[RigParams],
         seeds: Sequence[int],
         cog_offsets_m: np.ndarray | None = None,
+        unit_backlash_mm: Sequence[float] | None = None,
     ) -> None:
         if len(params) != len(seeds) or not params:
             raise ValueError(f"need one seed per rig, got {len(params)} rigs, {len(seeds)} seeds")
@@ -70,7 +73,13 @@ class RigBatch:
         self._vmax = col([[p.unit_speed_limit_mps] * 2 for p in params])
         self._amax = col([[p.unit_accel_limit_mps2] * 2 for p in params])
         self._stroke = col([[p.unit_stroke_m] * 2 for p in params])
-        self._play = col([[p.unit_backlash_mm * 1e-3] * 2 for p in params])
+        play_mm = check_backlash_mm(
+            [0.0] * len(params) if unit_backlash_mm is None else unit_backlash_mm
+        )
+        if play_mm.shape != (len(params),):
+            raise ValueError(f"need one unit_backlash_mm per rig, got {play_mm.shape}")
+        self.unit_backlash_mm = play_mm
+        self._play = np.repeat(play_mm[:, None] * 1e-3, 2, axis=1)
         self._has_play = bool(np.any(self._play > 0.0))
         self._wind = col([p.wind_force_std_n for p in params])
         self._windy = np.flatnonzero(self._wind > 0.0)

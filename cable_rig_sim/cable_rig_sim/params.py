@@ -43,9 +43,6 @@ class RigParams:
     unit_stroke_m: float = 0.15
     unit_speed_limit_mps: float = 0.01
     unit_accel_limit_mps2: float = 0.1
-    # Play of the lead-screw nut between motor and slider (off by default): a reversal turns
-    # the motor through the play before the slider moves. Datasheet unit, mm.
-    unit_backlash_mm: float = 0.0
     # Numerics: the body is integrated exactly (matrix exponential), so the step only
     # samples the actuator profile; 5 ms is 110 steps per rocking period.
     physics_dt_s: float = 0.005
@@ -62,9 +59,7 @@ class RigParams:
         _positive(self, "leg_stiffness_n_per_m", "payload_mass_kg", "rope_length_m")
         _positive(self, "gravity_m_s2", "unit_stroke_m", "unit_speed_limit_mps")
         _positive(self, "unit_accel_limit_mps2", "physics_dt_s", "statics_grid_step_m")
-        _non_negative(self, "slider_mass_kg", "wind_force_std_n", "unit_backlash_mm")
-        if self.unit_backlash_mm > 10.0:
-            raise ValueError(f"unit_backlash_mm must be at most 10 mm, got {self.unit_backlash_mm}")
+        _non_negative(self, "slider_mass_kg", "wind_force_std_n")
         for name in ("sway_damping_ratio", "rocking_damping_ratio"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")

@@ -31,14 +31,16 @@ class CableRig:
 
     Starts at rest in the static equilibrium with both units at 0. All outputs are
     evaluated on demand from the current state. A `RigBatch` of one row does the physics.
+    ``unit_backlash_mm`` is the lead screws' play (off by default, see RigBatch).
     """
 
-    def __init__(self, params: RigParams, seed: int = 0) -> None:
+    def __init__(self, params: RigParams, seed: int = 0, unit_backlash_mm: float = 0.0) -> None:
         self._seed = int(seed)
+        self.unit_backlash_mm = float(unit_backlash_mm)
         self._configure(params)
 
     def _configure(self, params: RigParams) -> None:
-        self._batch = RigBatch([params], [self._seed])
+        self._batch = RigBatch([params], [self._seed], unit_backlash_mm=[self.unit_backlash_mm])
         self.params = params
         self.cog_offset_m: tuple[float, float, float] = tuple(
             float(c) for c in self._batch.cog_offsets_m[0]

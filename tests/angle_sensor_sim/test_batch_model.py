@@ -9,7 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from angle_sensor_sim.model import Inclinometer, InclinometerBatch, InclinometerParams
+from angle_sensor_sim.model import (
+    Inclinometer,
+    InclinometerBatch,
+    InclinometerParams,
+    SensorErrors,
+)
 from cable_rig_sim.batch import rotation_matrices
 from tests.angle_sensor_sim.test_model import IDEAL, force_for_tilt
 
@@ -22,11 +27,14 @@ def test_batched_sensors_equal_the_same_sensors_alone() -> None:
         InclinometerParams(),
         InclinometerParams(rate_hz=50.0, dropout_probability=0.2, noise_std_deg=0.1),
         InclinometerParams(bias_deg=(0.3, -0.2), resolution_deg=0.0, lowpass_hz=2.0),
-        InclinometerParams(drift_deg_per_sqrt_s=0.05, misalignment_deg=(0.5, -0.3, 2.0)),
+        InclinometerParams(),
     ]
+    errors = [SensorErrors()] * 3 + [SensorErrors(0.05, (0.5, -0.3, 2.0))]
     seeds = [3, 4, 5, 6]
-    batch = InclinometerBatch(params, seeds)
-    alone = [Inclinometer(p, seed=s) for p, s in zip(params, seeds, strict=True)]
+    batch = InclinometerBatch(params, seeds, errors)
+    alone = [
+        Inclinometer(p, seed=s, errors=e) for p, s, e in zip(params, seeds, errors, strict=True)
+    ]
     rng = np.random.default_rng(0)
     got = 0
     for k in range(3000):  # over 10 blocks of draws at 50 Hz
@@ -57,9 +65,9 @@ def test_a_rows_noise_depends_only_on_its_own_seed() -> None:
 
 def test_drift_is_a_random_walk_whose_variance_grows_linearly_in_time() -> None:
     sigma = 0.02  # deg/sqrt(s)
-    p = replace(IDEAL, drift_deg_per_sqrt_s=sigma, rate_hz=10.0)
+    p = replace(IDEAL, rate_hz=10.0)
     n = 600
-    sensors = InclinometerBatch([p] * n, list(range(n)))
+    sensors = InclinometerBatch([p] * n, list(range(n)), [SensorErrors(sigma)] * n)
     level = np.tile(LEVEL, (n, 1))
     readings = {}
     for k in range(1001):  # 100 s at 10 Hz, level and at rest
@@ -81,7 +89,7 @@ def test_drift_is_a_random_walk_whose_variance_grows_linearly_in_time() -> None:
 
 def test_a_level_payload_reads_the_mounting_misalignment() -> None:
     mis = (0.6, -0.4, 0.0)  # deg, about body x and y
-    sensor = Inclinometer(replace(IDEAL, misalignment_deg=mis))
+    sensor = Inclinometer(IDEAL, errors=SensorErrors(misalignment_deg=mis))
     reading = sensor.update(0.0, LEVEL)
     # Independently: the sensor frame is R(mis), so the level table's "up" (0, 0, 1) lies
     # along R^T z in the sensor frame and each axis reads asin(e_k . R^T z).
@@ -97,17 +105,18 @@ def test_a_level_payload_reads_the_mounting_misalignment() -> None:
 
 
 def test_a_yaw_misalignment_couples_the_axes_and_leaves_level_at_zero() -> None:
-    sensor = Inclinometer(replace(IDEAL, misalignment_deg=(0.0, 0.0, 3.0)))
+    yaw = SensorErrors(misalignment_deg=(0.0, 0.0, 3.0))
+    sensor = Inclinometer(IDEAL, errors=yaw)
     assert sensor.update(0.0, LEVEL) == pytest.approx([0.0, 0.0], abs=1e-12)
-    tilted = Inclinometer(replace(IDEAL, misalignment_deg=(0.0, 0.0, 3.0)))
+    tilted = Inclinometer(IDEAL, errors=yaw)
     reading = tilted.update(0.0, force_for_tilt(0.0, 4.0))
     straight = Inclinometer(IDEAL).update(0.0, force_for_tilt(0.0, 4.0))
     assert straight == pytest.approx([0.0, 4.0], abs=1e-9)
     assert abs(reading[0]) > 0.05  # part of theta_y leaks into theta_x
     with pytest.raises(ValueError, match="misalignment_deg"):
-        InclinometerParams(misalignment_deg=(0.0, 20.0, 0.0))
+        SensorErrors(misalignment_deg=(0.0, 20.0, 0.0))
     with pytest.raises(ValueError, match="drift_deg_per_sqrt_s"):
-        InclinometerParams(drift_deg_per_sqrt_s=-1.0)
+        SensorErrors(drift_deg_per_sqrt_s=-1.0)
 
 
 def _coefficients(a: float, b: float) -> tuple[np.ndarray, ...]:

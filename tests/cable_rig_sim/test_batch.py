@@ -75,10 +75,14 @@ def test_tracked_statics_agree_with_todays_table_where_it_is_accurate() -> None:
 
 def test_batched_rigs_equal_the_same_rigs_alone() -> None:
     params = [replace(p, wind_force_std_n=3.0 * i) for i, p in enumerate(payloads(5, seed=4))]
-    params[1] = replace(params[1], initial_tilt_deg=(4.0, -3.0), unit_backlash_mm=0.5)
+    params[1] = replace(params[1], initial_tilt_deg=(4.0, -3.0))
     seeds = [11, 12, 13, 14, 15]
-    batch = RigBatch(params, seeds)
-    alone = [CableRig(p, seed=s) for p, s in zip(params, seeds, strict=True)]
+    play_mm = [0.0, 0.5, 0.0, 1.0, 0.0]
+    batch = RigBatch(params, seeds, unit_backlash_mm=play_mm)
+    alone = [
+        CableRig(p, seed=s, unit_backlash_mm=b)
+        for p, s, b in zip(params, seeds, play_mm, strict=True)
+    ]
     targets = np.random.default_rng(5).uniform(-0.05, 0.05, (5, 2))
     for k in range(600):
         if k == 20:
@@ -130,7 +134,7 @@ def test_batched_cog_solve_equals_one_at_a_time() -> None:
 
 def test_a_reversal_loses_the_backlash_before_the_payload_moves() -> None:
     play_mm = 1.0
-    rig = CableRig(RigParams(unit_backlash_mm=play_mm))
+    rig = CableRig(RigParams(), unit_backlash_mm=play_mm)
     rig.command([0.01, 0.0])
     for _ in range(300):
         rig.step(0.01)
@@ -162,9 +166,9 @@ def test_no_backlash_by_default_and_it_is_validated() -> None:
         rig.step(0.01)
     assert np.array_equal(rig.slider_pos_m, rig.unit_pos_m)
     with pytest.raises(ValueError, match="unit_backlash_mm"):
-        RigParams(unit_backlash_mm=-0.1)
+        CableRig(RigParams(), unit_backlash_mm=-0.1)
     with pytest.raises(ValueError, match="unit_backlash_mm"):
-        RigParams(unit_backlash_mm=20.0)
+        RigBatch([RigParams()], [0], unit_backlash_mm=[20.0])
 
 
 def test_a_batch_refuses_mixed_physics_steps() -> None:

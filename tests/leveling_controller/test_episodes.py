@@ -29,8 +29,9 @@ def mixed_specs(duration_s: float = 8.0) -> list[EpisodeSpec]:
             bias_deg=(0.05 * s, -0.05 * s),
             wind_force_std_n=2.0 * s,
             duration_s=duration_s,
-            rig=(("unit_backlash_mm", 0.3 * s),),
-            sensor=(("drift_deg_per_sqrt_s", 0.002 * s), ("misalignment_deg", (0.1 * s, 0, 0))),
+            unit_backlash_mm=0.3 * s,
+            drift_deg_per_sqrt_s=0.002 * s,
+            misalignment_deg=(0.1 * s, 0.0, 0.0),
         )
         for s in range(3)
         for net in ("t2fnn", "t1fnn")
@@ -74,13 +75,9 @@ def test_results_do_not_depend_on_how_the_specs_are_grouped() -> None:
 def test_the_added_uncertainties_reach_the_episode() -> None:
     base = EpisodeSpec("t2fnn", (3.0, -2.0), seed=1, duration_s=6.0)
     variants = [
-        EpisodeSpec("t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, rig=(("unit_backlash_mm", 2.0),)),
-        EpisodeSpec(
-            "t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, sensor=(("drift_deg_per_sqrt_s", 0.05),)
-        ),
-        EpisodeSpec(
-            "t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, sensor=(("misalignment_deg", (1, 0, 0)),)
-        ),
+        EpisodeSpec("t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, unit_backlash_mm=2.0),
+        EpisodeSpec("t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, drift_deg_per_sqrt_s=0.05),
+        EpisodeSpec("t2fnn", (3.0, -2.0), seed=1, duration_s=6.0, misalignment_deg=(1, 0, 0)),
     ]
     result = simulate([base, *variants])
     for i in range(1, 4):
@@ -93,4 +90,4 @@ def test_bad_specs_are_refused() -> None:
     with pytest.raises(ValueError, match="duration_s"):
         simulate([EpisodeSpec("t2fnn", (1.0, 1.0)), EpisodeSpec("t2fnn", (1.0, 1.0), duration_s=5)])
     with pytest.raises(ValueError, match="unit_backlash_mm"):
-        simulate([EpisodeSpec("t2fnn", (1.0, 1.0), rig=(("unit_backlash_mm", -1.0),))])
+        simulate([EpisodeSpec("t2fnn", (1.0, 1.0), unit_backlash_mm=-1.0)])

@@ -23,7 +23,7 @@ from functools import cache
 
 import numpy as np
 
-from angle_sensor_sim.model import InclinometerBatch, InclinometerParams
+from angle_sensor_sim.model import InclinometerBatch, InclinometerParams, SensorErrors
 from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.physics import RigParams
 from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode
@@ -41,8 +41,8 @@ class EpisodeSpec:
 
     ``rig`` and ``sensor`` name further `RigParams` / `InclinometerParams` fields as
     (name, value) pairs, for uncertainties a study sweeps beyond the common ones below,
-    e.g. ``rig=(("unit_backlash_mm", 0.5),)``, ``sensor=(("drift_deg_per_sqrt_s", 0.01),
-    ("misalignment_deg", (0.2, -0.1, 1.0)))`` (docs/rig.md).
+    The uncertainties of docs/rig.md that are not parameters of the nodes have fields of
+    their own: ``unit_backlash_mm``, ``drift_deg_per_sqrt_s``, ``misalignment_deg``.
     """
 
     network: str
@@ -54,6 +54,9 @@ class EpisodeSpec:
     noise_std_deg: float = 0.03
     bias_deg: tuple[float, float] = (0.0, 0.0)
     wind_force_std_n: float = 0.0
+    unit_backlash_mm: float = 0.0  # lead-screw play of the units, off by default
+    drift_deg_per_sqrt_s: float = 0.0  # inclinometer bias random walk, off by default
+    misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sensor frame rotation
     duration_s: float = 20.0
     rig: tuple[tuple[str, object], ...] = field(default=())
     sensor: tuple[tuple[str, object], ...] = field(default=())
@@ -76,6 +79,8 @@ class EpisodeSpec:
             sensor=replace(sensor, **dict(self.sensor)),
             duration_s=self.duration_s,
             seed=self.seed,
+            unit_backlash_mm=self.unit_backlash_mm,
+            sensor_errors=SensorErrors(self.drift_deg_per_sqrt_s, tuple(self.misalignment_deg)),
         )
 
 
@@ -147,8 +152,12 @@ def _run_batch(
     models = [network(*k) for k in keys]
     index = [keys.index((s.model_path, s.network)) for s in specs]
     seeds = [c.seed for c in configs]
-    rig = RigBatch([c.rig for c in configs], seeds)
-    sensor = InclinometerBatch([c.sensor for c in configs], seeds)
+    rig = RigBatch(
+        [c.rig for c in configs], seeds, unit_backlash_mm=[c.unit_backlash_mm for c in configs]
+    )
+    sensor = InclinometerBatch(
+        [c.sensor for c in configs], seeds, [c.sensor_errors for c in configs]
+    )
     policy = PolicyBatch(models, [c.policy for c in configs], index)
     cfg = configs[0]
     dt_s, period_s = cfg.physics_dt_s, 1.0 / cfg.control_rate_hz

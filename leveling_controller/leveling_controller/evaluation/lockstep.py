@@ -19,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from angle_sensor_sim.model import Inclinometer, InclinometerParams, SensorErrors
 from cable_rig_sim.physics import CableRig, RigParams
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
 
@@ -56,6 +56,8 @@ class EpisodeConfig:
     physics_dt_s: float = 0.01
     control_rate_hz: float = 50.0
     seed: int = 0
+    unit_backlash_mm: float = 0.0  # lead-screw play of the units (docs/rig.md), off
+    sensor_errors: SensorErrors = field(default_factory=SensorErrors)  # drift, misalignment
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "physics_dt_s", "control_rate_hz"):
@@ -184,8 +186,8 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode from rest: a fresh rig, sensor and LevelingPolicy running ``model``."""
     cfg = config or EpisodeConfig()
-    rig = CableRig(cfg.rig, seed=cfg.seed)
-    sensor = Inclinometer(cfg.sensor, seed=cfg.seed)
+    rig = CableRig(cfg.rig, seed=cfg.seed, unit_backlash_mm=cfg.unit_backlash_mm)
+    sensor = Inclinometer(cfg.sensor, seed=cfg.seed, errors=cfg.sensor_errors)
     policy = LevelingPolicy(model, cfg.policy)
     return run_loop(
         rig, sensor, policy, cfg.duration_s, cfg.physics_dt_s, cfg.control_rate_hz, sample_hook
