@@ -15,7 +15,7 @@ from leveling_controller.evaluation.experiment.runs import RunSpec, run_all, run
 
 def main() -> None:
     spec = RunSpec("t2fnn", (5.8, 2.7), seed=1)
-    run_one(spec)  # warm: model load, statics table code paths
+    run_one(spec)  # warm: model load and code paths
     n = 10
     start = time.perf_counter()
     for i in range(n):

@@ -55,7 +55,7 @@ def main() -> None:
     start = time.perf_counter()
     CableRig(base)
     print(
-        f"rig construction (statics table, CoG solve, model): {time.perf_counter() - start:.3f} s"
+        f"rig construction (CoG solve, rest pose, body model): {time.perf_counter() - start:.3f} s"
     )
     print(f"episode: {EPISODE_S:g} s simulated, step({STEP_S}) + sensor.update per step, one core")
     reference = trace(replace(base, physics_dt_s=0.0005))
