@@ -135,8 +135,9 @@ class Bridle:
 
 def _gradient_hessian(
     b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient (N, 3) and Hessian (N, 3, 3) of the energy in the hook position h."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gradient (N, 3) and Hessian (N, 3, 3) of the energy in the hook position h, and
+    which legs (N, 4) are taut there."""
     k = b.stiffness_n_per_m[:, None]
     diff = h[:, None, :] - b.corners_m  # (N, 4, 3)
     r = np.sqrt(np.einsum("nij,nij->ni", diff, diff))
@@ -154,7 +155,7 @@ def _gradient_hessian(
     iso = np.sum(k * (taut - ratio), axis=1) - pull
     hess[:, _DIAG, _DIAG] += iso[:, None]
     hess += (pull / rho2)[:, None, None] * (hg[:, :, None] * hg[:, None, :])
-    return grad, hess
+    return grad, hess, taut
 
 
 _DIAG = np.arange(3)
@@ -201,7 +202,7 @@ def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> Stat
 
     h = _initial_guess(b, u) if h0 is None else np.array(h0, float)
     for _ in range(60):
-        grad, hess = _gradient_hessian(b, h, lengths, g)
+        grad, hess, _ = _gradient_hessian(b, h, lengths, g)
         lam, vec = np.linalg.eigh(hess)
         lam = np.maximum(np.abs(lam), 1e-5 * k[:, None])
         step = np.einsum("nij,nj,nkj,nk->ni", vec, 1.0 / lam, vec, grad)
@@ -241,20 +242,20 @@ def track_bridle(
     sub = b if rows is None else b.take(rows)
     hs, us = h[idx], u[idx]
     lengths, g = sub.lengths_m(us), sub.cog_m(us)
-    new = hs - _newton_step(sub, hs, lengths, g)
+    step, taut = _newton_step(sub, hs, lengths, g)
+    new = hs - step
     # Across a kink (a leg turns taut or slack) the local quadratic model changes: iterate
     # such rows on until their active set holds, and where plain Newton keeps switching
     # (it can cycle between the two sides) let the damped solver finish the row.
-    kink = np.flatnonzero(np.any(_taut(sub, hs, lengths) != _taut(sub, new, lengths), axis=1))
+    kink = np.flatnonzero(np.any(taut != _taut(sub, new, lengths), axis=1))
     for _ in range(KINK_ITERATIONS):
         if not len(kink):
             break
         at, old = sub.take(kink), new[kink]
-        new[kink] = old - _newton_step(at, old, lengths[kink], g[kink])
-        switched = np.any(
-            _taut(at, old, lengths[kink]) != _taut(at, new[kink], lengths[kink]), axis=1
-        )
-        kink = kink[switched | (np.max(np.abs(new[kink] - old), axis=1) > KINK_TOL_M)]
+        step, taut = _newton_step(at, old, lengths[kink], g[kink])
+        new[kink] = old - step
+        switched = np.any(taut != _taut(at, new[kink], lengths[kink]), axis=1)
+        kink = kink[switched | (np.max(np.abs(step), axis=1) > KINK_TOL_M)]
     if len(kink):
         new[kink] = solve_bridle(sub.take(kink), us[kink]).hook_m
     h[idx] = new
@@ -262,15 +263,18 @@ def track_bridle(
     return h, step_m
 
 
-def _newton_step(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> np.ndarray:
-    grad, hess = _gradient_hessian(b, h, lengths, g)
-    return np.linalg.solve(hess, grad[..., None])[..., 0]
+def _newton_step(
+    b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The Newton step (N, 3) at h, and which legs (N, 4) are taut there."""
+    grad, hess, taut = _gradient_hessian(b, h, lengths, g)
+    return np.linalg.solve(hess, grad[..., None])[..., 0], taut
 
 
 def _taut(b: Bridle, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Which legs (N, 4) are stretched at hook positions h."""
+    """Which legs (N, 4) are stretched at hook positions h (as _gradient_hessian decides)."""
     diff = h[:, None, :] - b.corners_m
-    return np.einsum("nij,nij->ni", diff, diff) > lengths * lengths
+    return np.sqrt(np.einsum("nij,nij->ni", diff, diff)) - lengths > 0.0
 
 
 # A row that crossed a kink iterates until its active set holds and its step is below
