@@ -87,7 +87,9 @@ class RigBatch:
         self._mount_from_cog = -self.bridle.cog_at_zero_m  # mount at the body origin
         self._diagonals = np.stack([self.bridle.e2, self.bridle.e1], axis=1)  # theta_x, theta_y
         a, b_w, b_f = continuous(self.model)
-        self._accel_x, self._accel_w, self._accel_f = a[:, 4:], b_w[:, 4:], b_f[:, 4:]
+        # q'' = accel @ [x, w] (+ accel_f @ force): one product per evaluation.
+        self._accel = np.concatenate([a[:, 4:], b_w[:, 4:]], axis=2)
+        self._accel_f = b_f[:, 4:]
         self._disc: dict[float, np.ndarray] = {}
         self._rest_hook = solve_bridle(self.bridle, np.zeros((len(params), 2))).hook_m
         self.reset()
@@ -253,7 +255,7 @@ class RigBatch:
         """Second derivatives (N, 4) of q = [s_x, s_y, r_x, r_y]."""
 
         def make() -> np.ndarray:
-            acc = (self._accel_x @ self.x[:, :, None] + self._accel_w @ self.w[:, :, None])[..., 0]
+            acc = np.einsum("nij,nj->ni", self._accel, np.concatenate([self.x, self.w], axis=1))
             if len(self._windy):
                 acc += (self._accel_f @ self.force_n[:, :, None])[..., 0]
             return acc

@@ -151,7 +151,7 @@ def _gradient_hessian(
     pull = b.weight_n / np.sqrt(rho2)  # W / rho
     grad = np.einsum("ni,nij->nj", k * stretch / r, diff) - pull[:, None] * hg
     scaled = diff * (k * ratio / (r * r))[..., None]
-    hess = np.einsum("nij,nik->njk", scaled, diff)
+    hess = np.swapaxes(scaled, 1, 2) @ diff
     iso = np.sum(k * (taut - ratio), axis=1) - pull
     hess[:, _DIAG, _DIAG] += iso[:, None]
     hess += (pull / rho2)[:, None, None] * (hg[:, :, None] * hg[:, None, :])
@@ -268,7 +268,26 @@ def _newton_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Newton step (N, 3) at h, and which legs (N, 4) are taut there."""
     grad, hess, taut = _gradient_hessian(b, h, lengths, g)
-    return np.linalg.solve(hess, grad[..., None])[..., 0], taut
+    return solve_symmetric3(hess, grad), taut
+
+
+def solve_symmetric3(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """x with m x = v for symmetric 3 x 3 matrices m (N, 3, 3), by the adjugate.
+
+    Elementwise over N (several times faster than a LAPACK call per matrix for the
+    batches here); Newton uses it on positive definite Hessians.
+    """
+    a, b, c = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
+    d, e, f = m[:, 1, 1], m[:, 1, 2], m[:, 2, 2]
+    co_a, co_b, co_c = d * f - e * e, c * e - b * f, b * e - c * d
+    co_d, co_e, co_f = a * f - c * c, b * c - a * e, a * d - b * b
+    inv_det = 1.0 / (a * co_a + b * co_b + c * co_c)
+    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
+    out = np.empty_like(v)
+    out[:, 0] = (co_a * v0 + co_b * v1 + co_c * v2) * inv_det
+    out[:, 1] = (co_b * v0 + co_d * v1 + co_e * v2) * inv_det
+    out[:, 2] = (co_c * v0 + co_e * v1 + co_f * v2) * inv_det
+    return out
 
 
 def _taut(b: Bridle, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
