@@ -11,6 +11,7 @@ a single episode.
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -38,9 +39,15 @@ def specs(n: int, seed: int = 5) -> list[EpisodeSpec]:
 
 
 def timed(run: object) -> float:
-    start = time.perf_counter()
+    """Wall time of run(); the CPU time it took is kept in CPU_S (a shared machine's load
+    stretches the wall time, less so the process's own CPU time)."""
+    start, cpu = time.perf_counter(), time.process_time()
     run()  # type: ignore[operator]
+    CPU_S.append(time.process_time() - cpu)
     return time.perf_counter() - start
+
+
+CPU_S: list[float] = []
 
 
 def physics_step_error() -> tuple[float, float]:
@@ -72,28 +79,32 @@ def physics_step_error() -> tuple[float, float]:
 
 
 def main() -> None:
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; wall (CPU) figures")
     simulate(specs(2))  # warm: model loads, code paths
     many = specs(1000)
     n_ref = 6
     ref_wall = timed(lambda: _reference_simulate(many[:n_ref]))
     ref_rate = n_ref / ref_wall
+    ref_cpu = n_ref / CPU_S[-1]
     print(
-        f"per-episode lockstep path (reference): {ref_rate:7.2f} episodes/s "
-        f"({EPISODE_S * ref_rate:5.1f}x real time), {n_ref} episodes"
+        f"per-episode lockstep path (reference): {ref_rate:7.2f} ({ref_cpu:.2f}) episodes/s, "
+        f"{EPISODE_S * ref_rate:5.1f}x ({EPISODE_S * ref_cpu:.1f}x) real time, {n_ref} episodes"
     )
     singles = many[:n_ref]
     single_wall = timed(lambda: [simulate([s]) for s in singles])
     single_rate = n_ref / single_wall
+    single_cpu = n_ref / CPU_S[-1]
     print(
-        f"batched engine, one episode per call:  {single_rate:7.2f} episodes/s "
-        f"({EPISODE_S * single_rate:5.1f}x real time; target 50x)  "
-        f"ratio {single_rate / ref_rate:5.2f} x reference"
+        f"batched engine, one episode per call:  {single_rate:7.2f} ({single_cpu:.2f}) "
+        f"episodes/s, {EPISODE_S * single_rate:5.1f}x ({EPISODE_S * single_cpu:.1f}x) real time "
+        f"(target 50x); ratio {single_rate / ref_rate:5.2f} x reference"
     )
     wall = timed(lambda: simulate(many))
     rate = len(many) / wall
+    rate_cpu = len(many) / CPU_S[-1]
     print(
-        f"batched engine, N = {len(many)} distinct payloads: {rate:7.1f} episodes/s "
-        f"({wall:5.2f} s wall; target 200/s)  ratio {rate / ref_rate:6.1f} x reference"
+        f"batched engine, N = {len(many)} distinct payloads: {rate:7.1f} ({rate_cpu:.1f}) "
+        f"episodes/s, {wall:5.2f} s wall (target 200/s); ratio {rate / ref_rate:6.1f} x reference"
     )
     true_err, accel_err = physics_step_error()
     print(
