@@ -4,7 +4,9 @@ The same pure pieces the nodes wrap, at their rates on one simulated clock: the 
 stepped by ``physics_dt_s`` (the rig node's step), the inclinometer sees every step's
 specific force (the /rig/imu stream) and emits at its own rate, the controller takes every
 sample and decides at ``control_rate_hz`` (the node's timer). A command acts from the next
-physics step on, as a message would. Typical cost: 0.3 s of wall time per 30 s episode.
+physics step on, as a message would. The objects are the N = 1 rows of the batched classes
+(`episodes.simulate` runs many episodes through the batched ones with this same loop), so
+both paths give the same numbers.
 
     result = run_episode(paper_model(), EpisodeConfig(rig=RigParams(initial_tilt_deg=(5.8, 2.7))))
     result.settling_time_s()
