@@ -344,6 +344,10 @@ def _rotation_coefficients(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ..
     """sin(t)/t, (1-cos t)/t^2, (t-sin t)/t^3 for rotation vectors (a, b, 0), t = |.|."""
     t2 = a * a + b * b
     small = t2 < 1e-8  # series: the closed forms lose all digits near 0
+    if not small.any():  # the same values as below, in fewer operations
+        t = np.sqrt(t2)
+        sin_t = np.sin(t)
+        return sin_t / t, (1.0 - np.cos(t)) / t2, (t - sin_t) / (t2 * t)
     t2s = np.where(small, 1.0, t2)
     t = np.sqrt(t2s)
     sin_t = np.sin(t)

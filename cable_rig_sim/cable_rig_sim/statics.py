@@ -124,8 +124,7 @@ class Bridle:
 
     def lengths_m(self, u: np.ndarray) -> np.ndarray:
         """Unstretched leg lengths (N, 4): l_A = L0 - u_x, l_B = L0 - u_y, l_C, l_D = L0 + u."""
-        l0 = self.rest_length_m[:, None]
-        return l0 + np.stack([-u[:, 0], -u[:, 1], u[:, 0], u[:, 1]], axis=1)
+        return self.rest_length_m[:, None] + u @ _LEG_SIGNS
 
     def cog_m(self, u: np.ndarray) -> np.ndarray:
         """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
@@ -159,6 +158,7 @@ def _gradient_hessian(
 
 
 _DIAG = np.arange(3)
+_LEG_SIGNS = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])  # u -> leg changes
 
 
 def solve_statics(
@@ -268,7 +268,13 @@ def _newton_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Newton step (N, 3) at h, and which legs (N, 4) are taut there."""
     grad, hess, taut = _gradient_hessian(b, h, lengths, g)
+    if len(h) < _ADJUGATE_FROM_ROWS:  # LAPACK's per-call cost is lower for a few rows
+        return np.linalg.solve(hess, grad[..., None])[..., 0], taut
     return solve_symmetric3(hess, grad), taut
+
+
+# Both solves are exact to rounding; the adjugate's elementwise operations win from here on.
+_ADJUGATE_FROM_ROWS = 32
 
 
 def solve_symmetric3(m: np.ndarray, v: np.ndarray) -> np.ndarray:
