@@ -181,6 +181,7 @@ class InclinometerBatch:
             self.rejected_inputs = np.zeros(n, dtype=np.int64)
             self.dropouts = np.zeros(n, dtype=np.int64)
             self._all = np.ones(n, dtype=bool)
+            self._next_due_s = -math.inf
             self._none = np.full((n, 2), math.nan)
             self._none.flags.writeable = False
             self._latest_s = -math.inf
@@ -192,6 +193,7 @@ class InclinometerBatch:
         self._started[rows] = False
         self._last_t_s[rows] = -math.inf
         self._next_index[rows] = 0
+        self._next_due_s = -math.inf
         self.drift_deg[rows] = 0.0
         self._latest_s = float(np.max(self._last_t_s))
         self.rejected_inputs[rows] = 0
@@ -232,6 +234,7 @@ class InclinometerBatch:
             filtered = self.filtered_deg + k * (raw - self.filtered_deg)
             self.filtered_deg = np.where(first[:, None], raw, filtered)
             self._t0_s = np.where(first, t_s, self._t0_s)
+            self._next_due_s = -math.inf
             self._last_sample_s = np.where(first, t_s, self._last_sample_s)
             self._started |= first
             self._last_t_s = np.where(ok, t_s, self._last_t_s)
@@ -239,12 +242,19 @@ class InclinometerBatch:
             k = 1.0 - np.exp(-(t_s - self._last_t_s) / self._tau_s)
             self.filtered_deg = self.filtered_deg + k[:, None] * (raw - self.filtered_deg)
             self._last_t_s.fill(t_s)
-        due = ok & (t_s >= self._t0_s + self._next_index * self._period_s - _TIME_TOL_S)
+        if t_s < self._next_due_s:  # no row's grid point has come yet
+            return out
+        grid_s = self._t0_s + self._next_index * self._period_s - _TIME_TOL_S
+        due = ok & (t_s >= grid_s)
         if not due.any():
+            self._next_due_s = float(np.min(grid_s))
             return out
         # Skip grid points that passed without an input (input slower than the output rate).
         index = ((t_s - self._t0_s + _TIME_TOL_S) / self._period_s).astype(np.int64) + 1
         self._next_index = np.where(due, index, self._next_index)
+        self._next_due_s = (
+            float(np.min(self._t0_s + self._next_index * self._period_s)) - _TIME_TOL_S
+        )
         return self._sample(t_s, due, np.full((self.n, 2), math.nan))
 
     def _sample(self, t_s: float, due: np.ndarray, out: np.ndarray) -> np.ndarray:
