@@ -128,6 +128,8 @@ class Bridle:
 
     def cog_m(self, u: np.ndarray) -> np.ndarray:
         """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
+        if not self.slider_share.any():  # massless sliders: G does not move
+            return self.cog_at_zero_m
         shift = u[:, :1] * self.e1 + u[:, 1:2] * self.e2
         return self.cog_at_zero_m - self.slider_share[:, None] * shift
 
@@ -236,18 +238,18 @@ def track_bridle(
     solver instead. Only ``rows`` (an index array; None: all) are updated, each on its own
     data alone. Returns the new h and each row's Newton step length in m (0 elsewhere).
     """
-    h = np.array(h, float)
-    step_m = np.zeros(len(h))
-    idx = np.arange(len(h)) if rows is None else rows
-    sub = b if rows is None else b.take(rows)
-    hs, us = h[idx], u[idx]
+    if rows is None:
+        sub, hs, us = b, h, u
+    else:
+        sub, hs, us = b.take(rows), h[rows], u[rows]
     lengths, g = sub.lengths_m(us), sub.cog_m(us)
     step, taut = _newton_step(sub, hs, lengths, g)
     new = hs - step
     # Across a kink (a leg turns taut or slack) the local quadratic model changes: iterate
     # such rows on until their active set holds, and where plain Newton keeps switching
     # (it can cycle between the two sides) let the damped solver finish the row.
-    kink = np.flatnonzero(np.any(taut != _taut(sub, new, lengths), axis=1))
+    switched = taut != _taut(sub, new, lengths)
+    kink = np.flatnonzero(np.any(switched, axis=1)) if switched.any() else ()
     for _ in range(KINK_ITERATIONS):
         if not len(kink):
             break
@@ -258,8 +260,11 @@ def track_bridle(
         kink = kink[switched | (np.max(np.abs(step), axis=1) > KINK_TOL_M)]
     if len(kink):
         new[kink] = solve_bridle(sub.take(kink), us[kink]).hook_m
-    h[idx] = new
-    step_m[idx] = np.max(np.abs(new - hs), axis=1)
+    size = np.max(np.abs(new - hs), axis=1)
+    if rows is None:
+        return new, size
+    h, step_m = h.copy(), np.zeros(len(h))
+    h[rows], step_m[rows] = new, size
     return h, step_m
 
 
