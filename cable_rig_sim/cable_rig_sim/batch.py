@@ -32,6 +32,9 @@ from cable_rig_sim.statics import (
 __all__ = ["RigBatch"]
 
 _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
+_LEVI_CIVITA = np.zeros((3, 3, 3))  # (u x v)_i = eps_ijk u_j v_k
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 _WIND_BLOCK = 256  # gust draws are made per row in blocks, consumed one physics step at a time
 
 
@@ -268,21 +271,19 @@ class RigBatch:
         return self._cached("sf", self._specific_force)
 
     def _specific_force(self) -> np.ndarray:
-        r = self.rotation_matrix
+        # f = R^T (s'' + alpha x c + omega x (omega x c) + g z) with c = R m (G -> mount) and
+        # alpha = (r_x'', r_y'', 0), taken into the body frame: R^T (alpha x R m) =
+        # (R^T alpha) x m and R^T (omega x (omega x R m)) = w (w . m) - m |w|^2, w = R^T omega.
         qdd = self.acceleration_q
-        c = np.einsum("nij,nj->ni", r, self._mount_from_cog)  # G -> mount, world frame
-        omega = np.einsum("nij,nj->ni", r, self.angular_velocity_rad_s)
-        # a = s'' + alpha x c + omega x (omega x c), alpha = (r_x'', r_y'', 0), and
-        # omega x (omega x c) = omega (omega . c) - c |omega|^2.
-        acc = (
-            omega * np.sum(omega * c, axis=1)[:, None] - c * np.sum(omega * omega, axis=1)[:, None]
-        )
-        acc[:, :2] += qdd[:, :2]
-        acc[:, 2] += self._gravity
-        acc[:, 0] += qdd[:, 3] * c[:, 2]
-        acc[:, 1] -= qdd[:, 2] * c[:, 2]
-        acc[:, 2] += qdd[:, 2] * c[:, 1] - qdd[:, 3] * c[:, 0]
-        return np.einsum("nji,nj->ni", r, acc)
+        world = np.zeros((self.n, 2, 3))  # rows: s'' + g z, alpha
+        world[:, 0, :2] = qdd[:, :2]
+        world[:, 0, 2] = self._gravity
+        world[:, 1, :2] = qdd[:, 2:]
+        body = np.einsum("nji,nkj->nki", self.rotation_matrix, world)
+        m = self._mount_from_cog
+        w = self.angular_velocity_rad_s
+        spin = w * np.einsum("ni,ni->n", w, m)[:, None] - m * np.einsum("ni,ni->n", w, w)[:, None]
+        return body[:, 0] + np.einsum("ijk,nj,nk->ni", _LEVI_CIVITA, body[:, 1], m) + spin
 
     @property
     def mechanical_energy_j(self) -> np.ndarray:
