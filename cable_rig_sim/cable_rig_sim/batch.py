@@ -13,7 +13,7 @@ build and was off by up to 0.02 deg along the slack-leg kinks.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -207,9 +207,10 @@ class RigBatch:
         return force
 
     # ----------------------------------------------------------------- outputs
-    def _cached(self, key: str, make: object) -> np.ndarray:
+    def _cached(self, key: str, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """An output of the current state, computed once per step."""
         if key not in self._cache:
-            self._cache[key] = make()  # type: ignore[operator]
+            self._cache[key] = make()
         return self._cache[key]
 
     @property
