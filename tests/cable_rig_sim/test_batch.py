@@ -37,6 +37,7 @@ def payloads(n: int, seed: int = 1) -> list[RigParams]:
     ]
 
 
+@pytest.mark.slow  # 24 s of eight rigs with a full statics solve at every step
 def test_tracked_statics_stay_on_the_exact_equilibrium_across_the_stroke() -> None:
     # Random moves over the whole stroke: legs go slack and taut again (the kinks).
     params = payloads(8)
