@@ -46,6 +46,8 @@ class RigParams:
     # Numerics: the body is integrated exactly (matrix exponential), so the step only
     # samples the actuator profile; 5 ms is 110 steps per rocking period.
     physics_dt_s: float = 0.005
+    # Grid of the reference statics table (statics.StaticsTable); stepping tracks the exact
+    # equilibrium instead and does not use it.
     statics_grid_step_m: float = 0.005
     # Optional random horizontal force on the payload (gusts), white per physics step.
     wind_force_std_n: float = 0.0

@@ -4,7 +4,9 @@ The same pure pieces the nodes wrap, at their rates on one simulated clock: the 
 stepped by ``physics_dt_s`` (the rig node's step), the inclinometer sees every step's
 specific force (the /rig/imu stream) and emits at its own rate, the controller takes every
 sample and decides at ``control_rate_hz`` (the node's timer). A command acts from the next
-physics step on, as a message would. Typical cost: 0.3 s of wall time per 30 s episode.
+physics step on, as a message would. The objects are the N = 1 rows of the batched classes
+(`episodes.simulate` runs many episodes through the batched ones with this same loop), so
+both paths give the same numbers.
 
     result = run_episode(paper_model(), EpisodeConfig(rig=RigParams(initial_tilt_deg=(5.8, 2.7))))
     result.settling_time_s()
@@ -19,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from angle_sensor_sim.model import Inclinometer, InclinometerParams, SensorErrors
 from cable_rig_sim.physics import CableRig, RigParams
 from leveling_common.validation import positive_finite
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
@@ -57,6 +59,8 @@ class EpisodeConfig:
     physics_dt_s: float = 0.01
     control_rate_hz: float = 50.0
     seed: int = 0
+    unit_backlash_mm: float = 0.0  # lead-screw play of the units (docs/rig.md), off
+    sensor_errors: SensorErrors = field(default_factory=SensorErrors)  # drift, misalignment
 
     def __post_init__(self) -> None:
         positive_finite(self, "duration_s", "physics_dt_s", "control_rate_hz")
@@ -182,8 +186,8 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode from rest: a fresh rig, sensor and LevelingPolicy running ``model``."""
     cfg = config or EpisodeConfig()
-    rig = CableRig(cfg.rig, seed=cfg.seed)
-    sensor = Inclinometer(cfg.sensor, seed=cfg.seed)
+    rig = CableRig(cfg.rig, seed=cfg.seed, unit_backlash_mm=cfg.unit_backlash_mm)
+    sensor = Inclinometer(cfg.sensor, seed=cfg.seed, errors=cfg.sensor_errors)
     policy = LevelingPolicy(model, cfg.policy)
     return run_loop(
         rig, sensor, policy, cfg.duration_s, cfg.physics_dt_s, cfg.control_rate_hz, sample_hook
