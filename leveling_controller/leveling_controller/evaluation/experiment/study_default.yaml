@@ -40,17 +40,16 @@ factors:
     field: operator_tolerance_deg
     unit: deg
     levels: [[0.1, 0.3], [0.3, 0.8], [0.6, 1.5], [1.0, 2.5]]  # shipped session: 0.1-0.3
-  # Rig and sensor uncertainties of the batched simulator: no levels until it is merged (a
-  # field the simulator lacks is refused with an error). Proposed levels in the comments.
+  # Uncertainties of a real rig that the simulator models off by default (docs/rig.md).
   - name: actuator backlash
-    field: rig:backlash_m
-    unit: m
-    levels: []                                 # e.g. [0.0005, 0.001, 0.002, 0.005]
+    field: unit_backlash_mm
+    unit: mm
+    levels: [0.1, 0.5, 1.0, 2.0]               # lead-screw play; 2 mm is worth 0.2 deg
   - name: inclinometer drift
-    field: sensor:drift_deg_per_sqrt_s
+    field: drift_deg_per_sqrt_s
     unit: deg/sqrt(s)
-    levels: []                                 # e.g. [0.002, 0.005, 0.01, 0.02]
+    levels: [0.002, 0.005, 0.01, 0.02]         # bias random walk; 0.02 is 0.09 deg after 20 s
   - name: mounting misalignment
-    field: sensor:misalignment_deg
+    field: misalignment_deg
     unit: deg
-    levels: []                                 # e.g. [0.1, 0.25, 0.5, 1.0]
+    levels: [0.05, 0.1, 0.2, 0.5]              # about x, y and z, the same in every run

@@ -29,7 +29,16 @@ from leveling_controller.evaluation.episodes import EpisodeSpec
 DEFAULT_SPEC_PATH = Path(__file__).with_name("study_default.yaml")
 TRAINING_FIELD = "operator_tolerance_deg"
 # EpisodeSpec fields a study may set; the others are the study's own (network, start, seed...).
-EPISODE_FIELDS = ("payload_mass_kg", "cog_depth_m", "noise_std_deg", "bias_deg", "wind_force_std_n")
+EPISODE_FIELDS = (
+    "payload_mass_kg",
+    "cog_depth_m",
+    "noise_std_deg",
+    "bias_deg",
+    "wind_force_std_n",
+    "unit_backlash_mm",
+    "drift_deg_per_sqrt_s",
+    "misalignment_deg",
+)
 SPEC_KEYS = (
     "episodes",
     "duration_s",
