@@ -18,6 +18,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from leveling_common.validation import non_negative_finite, positive_finite
+
 # Samples closer than this to the output grid count as on it (float time stamps).
 _TIME_TOL_S = 1e-6
 # Smallest quantisation step (0 turns quantisation off) and largest bias, deg.
@@ -47,15 +49,9 @@ class InclinometerParams:
             values = v if isinstance(v, tuple) else (v,)
             if not all(isinstance(x, int | float) and math.isfinite(x) for x in values):
                 raise ValueError(f"{f.name} must hold finite numbers, got {v!r}")
-        for name in ("rate_hz", "lowpass_hz", "range_deg", "gravity_m_s2"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("half_length_m", "half_width_m"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("noise_std_deg", "resolution_deg"):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        positive_finite(self, "rate_hz", "lowpass_hz", "range_deg", "gravity_m_s2")
+        positive_finite(self, "half_length_m", "half_width_m")
+        non_negative_finite(self, "noise_std_deg", "resolution_deg")
         if not 0.0 <= self.dropout_probability < 1.0:
             raise ValueError(
                 f"dropout_probability must be in [0, 1), got {self.dropout_probability}"
@@ -90,9 +86,7 @@ class SensorErrors:
     misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        drift = self.drift_deg_per_sqrt_s
-        if not (isinstance(drift, int | float) and math.isfinite(drift) and drift >= 0.0):
-            raise ValueError(f"drift_deg_per_sqrt_s must be a finite number >= 0, got {drift!r}")
+        non_negative_finite(self, "drift_deg_per_sqrt_s")
         mis = self.misalignment_deg
         if (
             len(mis) != 3

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from leveling_common.validation import non_negative_finite, positive_finite
+
 # Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
 Weight = tuple[float, float, float, float]
 
@@ -55,11 +57,11 @@ class RigParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             _check_finite(f.name, getattr(self, f.name))
-        _positive(self, "half_length_m", "half_width_m", "leg_rest_length_m")
-        _positive(self, "leg_stiffness_n_per_m", "payload_mass_kg", "rope_length_m")
-        _positive(self, "gravity_m_s2", "unit_stroke_m", "unit_speed_limit_mps")
-        _positive(self, "unit_accel_limit_mps2", "physics_dt_s", "statics_grid_step_m")
-        _non_negative(self, "slider_mass_kg", "wind_force_std_n")
+        positive_finite(self, "half_length_m", "half_width_m", "leg_rest_length_m")
+        positive_finite(self, "leg_stiffness_n_per_m", "payload_mass_kg", "rope_length_m")
+        positive_finite(self, "gravity_m_s2", "unit_stroke_m", "unit_speed_limit_mps")
+        positive_finite(self, "unit_accel_limit_mps2", "physics_dt_s", "statics_grid_step_m")
+        non_negative_finite(self, "slider_mass_kg", "wind_force_std_n")
         for name in ("sway_damping_ratio", "rocking_damping_ratio"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
@@ -135,15 +137,3 @@ def _check_finite(name: str, value: object) -> None:
     for v in flat:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise ValueError(f"{name} must hold finite numbers, got {value!r}")
-
-
-def _positive(p: RigParams, *names: str) -> None:
-    for name in names:
-        if getattr(p, name) <= 0.0:
-            raise ValueError(f"{name} must be > 0, got {getattr(p, name)}")
-
-
-def _non_negative(p: RigParams, *names: str) -> None:
-    for name in names:
-        if getattr(p, name) < 0.0:
-            raise ValueError(f"{name} must be >= 0, got {getattr(p, name)}")
