@@ -131,7 +131,7 @@ def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:
     mean = doc["summary"]["t2fnn"]["mean_settle_s"]
     assert f"{mean:.2f}" in text and (tmp_path / "docs" / "figures" / "fig7_start0.png").exists()
     assert fmt_ci(comp["std_ratio"]) in text  # the protocol's ratio with its interval
-    assert "| payload mass | 20-80 | 40 | 0.50 [0.50, 0.50] | T2FNN more consistent |" in text
+    assert "| payload mass | 20-80 | 40 | 0.500 [0.500, 0.500] | T2FNN more consistent |" in text
     assert "How much a 5-run protocol can vary" in text and "backlash" in text
     assert (tmp_path / "docs" / "figures" / "study_std_ratio.png").exists()
 

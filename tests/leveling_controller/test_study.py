@@ -246,7 +246,7 @@ def test_results_json_shape_and_stub_numbers(tmp_path: Path) -> None:
     assert doc["conditions"][3]["level"] == "20-80"
     assert (tmp_path / "std_ratio.png").stat().st_size > 10_000
     table = (tmp_path / "results.md").read_text()
-    assert "0.50 [0.50, 0.50]" in table and "payload mass | 20-80 | 24" in table
+    assert "0.500 [0.500, 0.500]" in table and "payload mass | 20-80 | 24" in table
 
 
 class Interrupt:

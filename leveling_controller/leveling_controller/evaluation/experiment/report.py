@@ -25,6 +25,8 @@ from .study import markdown_table
 
 VERDICTS = stats.VERDICTS
 
+# A ratio within 5 % of 1 is called practically equal (a judgement, stated in the report).
+PRACTICAL_RATIO_DIFFERENCE = 0.05
 PAPER_SETTLE_S = 12.0  # "less than 0.2 deg in about 12 s" (Section 3)
 
 
@@ -156,8 +158,10 @@ def write_report(
         share, magnitude = _sign_agreement(model, paper_model())
         training = model.metadata.get("training", {})
         lines += [
-            f"`{DEFAULT_MODEL_PATH.name}`: trained by ILSE (lambda {training.get('forgetting')}, "
-            f"P0 = {training.get('p0')} I) on {training.get('samples')} pairs, final RMSE "
+            f"`{DEFAULT_MODEL_PATH.name}`: interval centres by ILSE (lambda "
+            f"{training.get('forgetting')}, eq 16 {training.get('eq16', 'printed')}, P0 = "
+            f"{training.get('p0')} I), half-widths from the residual spread (docs/core.md), on "
+            f"{training.get('samples')} pairs, final RMSE "
             f"{fmt(training.get('rmse_mm'))} mm. {100 * share:.0f} % of the rule cells whose paper "
             f"midpoint exceeds 5 mm have the paper's sign; the median magnitude ratio "
             f"(ours / paper) over them is {magnitude:.2f}.",
@@ -239,12 +243,14 @@ def _study_section(study: dict) -> list[str]:
         "is weak evidence; a factor whose levels agree is strong. A verdict says whether the "
         "difference is resolved at this N, not whether it matters: read the ratio's size.",
         "",
+        _effect_size(conditions),
+        "",
     ]
     for factor in study["factors"]:
         mine = [c for c in conditions if c["field"] == factor["field"]]
         if mine:
             text = "; ".join(
-                f"{c['level']} {factor['unit']}: {c['verdict']} ({fmt_ci(c['std_ratio'])})"
+                f"{c['level']} {factor['unit']}: {c['verdict']} ({fmt_ci(c['std_ratio'], 3)})"
                 for c in mine
             )
             lines.append(f"- **{factor['name']}**: {text}.")
@@ -252,24 +258,45 @@ def _study_section(study: dict) -> list[str]:
     if study["models"]:
         lines += [
             "Models of the training-data factor, one session each of simulated manual adjustment "
-            "by an operator who stops within the tolerance, trained by ILSE as in the paper. The "
+            "by an operator who stops within the tolerance, trained as t2fnn-train trains "
+            "(interval centres by ILSE, half-widths from the data's spread; docs/core.md). The "
             "intervals above cover the episodes of each trained model, not the variation from "
             "one training session to the next:",
             "",
-            "| operator tolerance (deg) | pairs | pair noise RMS (mm) | training RMSE (mm) |",
-            "|---|---|---|---|",
+            "| operator tolerance (deg) | pairs | pair noise RMS (mm) | training RMSE (mm) "
+            "| median / widest interval width (mm) |",
+            "|---|---|---|---|---|",
         ]
         for m in study["models"]:
             tol = m["tolerance_deg"]
             lines.append(
                 f"| {tol[0]:g}-{tol[1]:g} | {m['pairs']} | {fmt(m.get('pair_noise_rms_mm'), 1)} | "
-                f"{fmt(m.get('train_rmse_mm'), 2)} |"
+                f"{fmt(m.get('train_rmse_mm'), 2)} | {fmt(m.get('median_width_mm'), 1)} / "
+                f"{fmt(m.get('max_width_mm'), 1)} |"
             )
         lines.append("")
     if study["pending_factors"]:
         names = ", ".join(f"{f['name']} (`{f['field']}`)" for f in study["pending_factors"])
         lines += [f"Declared but not swept yet (no levels in the spec): {names}.", ""]
     return lines
+
+
+def _effect_size(conditions: list[dict]) -> str:
+    """How large the T2/T1 differences are, whatever their verdicts."""
+    ratios = [c["std_ratio"]["estimate"] for c in conditions]
+    resolved = [c for c in conditions if c["verdict"] != VERDICTS[2]]
+    text = (
+        f"**Size.** Every condition's STD ratio lies between {min(ratios):.3f} and "
+        f"{max(ratios):.3f}: the two networks' runs differ in spread by at most "
+        f"{100 * max(abs(r - 1.0) for r in ratios):.1f} %"
+    )
+    if resolved:
+        worst = max(resolved, key=lambda c: abs(c["std_ratio"]["estimate"] - 1.0))
+        text += (
+            f", and the largest resolved difference is {worst['factor']} {worst['level']} "
+            f"({fmt_ci(worst['std_ratio'], 3)})"
+        )
+    return text + "."
 
 
 def _consistency_bullet(comp: dict, study: dict | None) -> str:
@@ -287,10 +314,23 @@ def _consistency_bullet(comp: dict, study: dict | None) -> str:
     def names(cs: list[dict]) -> str:
         return ", ".join(f"{c['factor']} {c['level']}" for c in cs) or "none"
 
+    ratios = [c["std_ratio"]["estimate"] for c in conditions]
+    spread = max(abs(r - 1.0) for r in ratios)
+    size = (
+        f" Every ratio lies within {100 * spread:.1f} % of 1 "
+        f"({min(ratios):.3f} to {max(ratios):.3f})"
+        + (
+            ": where a difference is resolved it is a few percent of the spread, in both "
+            "directions, so on this rig the two networks are practically equally consistent "
+            "and the paper's clear Fig 8 advantage does not reproduce."
+            if spread < PRACTICAL_RATIO_DIFFERENCE
+            else "."
+        )
+    )
     return (
         text + f" In the powered study ({study['episodes']} pairs per condition) the T2FNN is "
         f"more consistent in {len(more)} of {len(conditions)} conditions ({names(more)}), less "
-        f"consistent in {len(less)} ({names(less)}), and indistinguishable in the rest."
+        f"consistent in {len(less)} ({names(less)}), and indistinguishable in the rest." + size
     )
 
 

@@ -380,7 +380,7 @@ def markdown_table(doc: dict) -> list[str]:
             success.append(f"{100 * c['success'][net]:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]")
         level = c["level"] if c["factor"] != NOMINAL else "all at default"
         lines.append(
-            f"| {c['factor']} | {level} | {c['n_pairs']} | {fmt_ci(c['std_ratio'])} | {c['verdict']} | "
-            f"{fmt_ci(c['settle_diff_s'])} | {success[0]} | {success[1]} | {fmt_ci(c['final_spread_deg']['ratio'])} |"
+            f"| {c['factor']} | {level} | {c['n_pairs']} | {fmt_ci(c['std_ratio'], 3)} | {c['verdict']} | "
+            f"{fmt_ci(c['settle_diff_s'], 3)} | {success[0]} | {success[1]} | {fmt_ci(c['final_spread_deg']['ratio'], 3)} |"
         )
     return lines
