@@ -7,6 +7,7 @@ executor) is recorded once for the module; every test replays that bag or a dama
 from __future__ import annotations
 
 import csv
+import dataclasses
 import random
 import shutil
 from collections.abc import Iterator
@@ -17,10 +18,12 @@ import pytest
 from leveling_controller.bag.reader import BagReader
 from leveling_controller.bag.writer import BagWriter
 from leveling_controller.evaluation.replay import (
+    ReplayError,
     ReplayOptions,
     ReplayResult,
     read_events,
     replay_bag,
+    replay_events,
 )
 from leveling_controller.evaluation.replay_cli import CSV_NAME, PNG_NAME, main
 from leveling_controller.policy import load_inverse_model
@@ -124,6 +127,18 @@ def test_the_t1fnn_replay_shows_its_differences(recorded_bag: Path) -> None:
     # T1's interval is a point, T2's is wide: the interval ends differ by millimetres.
     assert s.max_output_diff_mm > 1.0
     assert 1e-3 < s.max_command_diff_mm < 5.0  # same inputs: small but real command changes
+
+
+def test_a_jump_in_log_time_is_refused_rather_than_ticked_through(recorded_bag: Path) -> None:
+    events = read_events(recorded_bag)
+    model = load_inverse_model("", "t2fnn")
+    late = dataclasses.replace(events[-1], log_ns=events[-1].log_ns + 2 * 3600 * 10**9)
+    with pytest.raises(ReplayError, match=r"log time jumps by 7200\.0 s"):
+        replay_events([*events[:-1], late], model)
+    # The same run without the jump replays, and so does the jump under a raised limit.
+    assert replay_events(events, model).summary.matched_commands > 0
+    ok = replay_events([*events[:-1], late], model, ReplayOptions(max_gap_s=7300.0))
+    assert ok.summary.matched_commands > 0
 
 
 def test_cli_prints_the_summary_and_writes_csv_and_png(

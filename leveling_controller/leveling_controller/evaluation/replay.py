@@ -105,6 +105,8 @@ class ReplayOptions:
         sample_tie: angle samples at a tick's sim time: taken ``before`` or ``after`` it.
         joint_tie: the same for joint states.
         topics: topic names.
+        max_gap_s: a longer jump in log time between two messages is refused rather than
+            ticked through (a bad timestamp would otherwise mean hours of empty ticks).
     """
 
     rate_hz: float = 50.0
@@ -115,9 +117,10 @@ class ReplayOptions:
     sample_tie: Tie = "auto"
     joint_tie: Tie = "auto"
     topics: Topics = field(default_factory=Topics)
+    max_gap_s: float = 60.0
 
     def __post_init__(self) -> None:
-        positive_finite(self, "rate_hz", "joint_timeout_s", "command_keepalive_s")
+        positive_finite(self, "rate_hz", "joint_timeout_s", "command_keepalive_s", "max_gap_s")
         if self.clock not in ("auto", "sim", "wall"):
             raise ValueError(f"clock must be auto, sim or wall, got {self.clock!r}")
         for name in ("sample_tie", "joint_tie"):
@@ -542,6 +545,7 @@ def replay_events(
 ) -> ReplayResult:
     """Run a fresh policy with ``model`` over decoded events (see `read_events`)."""
     opts = options or ReplayOptions()
+    _check_gaps(events, opts.max_gap_s)
     period_ns = round(_NS / opts.rate_hz)
     clock = _detect_clock(events) if opts.clock == "auto" else opts.clock
     timeline = (_sim_timeline if clock == "sim" else _wall_timeline)(events, period_ns)
@@ -593,6 +597,20 @@ def replay_events(
             records, len(timeline.ticks), compared, agreeing, timeline, sample_tie, joint_tie
         ),
     )
+
+
+def _check_gaps(events: Sequence[Event], max_gap_s: float) -> None:
+    """ReplayError at the first jump in log time longer than max_gap_s."""
+    log_ns = np.sort(np.array([e.log_ns for e in events], dtype=np.int64))
+    if log_ns.size < 2:
+        return
+    gaps_s = np.diff(log_ns) * 1e-9
+    worst = int(np.argmax(gaps_s))
+    if gaps_s[worst] > max_gap_s:
+        raise ReplayError(
+            f"log time jumps by {gaps_s[worst]:.1f} s after {(log_ns[worst] - log_ns[0]) * 1e-9:.1f} s "
+            f"of the run (limit {max_gap_s:g} s: a bad timestamp, or a raise with --max-gap)"
+        )
 
 
 def replay_bag(

@@ -86,6 +86,13 @@ def parser() -> argparse.ArgumentParser:
         help="the node's clock: sim (use_sim_time, /clock) or wall; auto detects it",
     )
     p.add_argument(
+        "--max-gap",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="refuse a jump in log time longer than S seconds (60)",
+    )
+    p.add_argument(
         "--skip-damaged",
         action="store_true",
         help="replay every intact chunk of a damaged bag (default: refuse it)",
@@ -136,6 +143,7 @@ def _replay(args: argparse.Namespace) -> int:
             clock=args.clock,
             sample_tie=args.sample_tie,
             joint_tie=args.joint_tie,
+            max_gap_s=args.max_gap,
         )
         model = load_inverse_model(args.model, args.network)
     except (ModelFileError, ValueError) as exc:
@@ -152,7 +160,7 @@ def _replay(args: argparse.Namespace) -> int:
         raise BagError(f"{exc} (or replay its intact chunks with --skip-damaged)") from None
     if skipped:
         print(f"{PROG}: skipped {damage_summary(skipped)}: {skipped[0]}", file=sys.stderr)
-    result = replay_events(events, model, options)
+    result = replay_events(events, model, options)  # ReplayError: one line via run_cli
     print(f"{args.bag}: {args.network} from {model_source(args.model)}")
     for line in result.summary.lines():
         print(f"  {line}")
