@@ -24,6 +24,7 @@ $(STAMP): requirements.txt pyproject.toml leveling_controller/leveling_controlle
 lint: venv
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy $(addprefix -p ,$(ROS_PACKAGES))
 
 test: lint
 	$(PY) -m pytest -q
@@ -51,4 +52,4 @@ results: venv
 		--out docs/results.md
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis
