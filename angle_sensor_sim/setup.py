@@ -12,6 +12,7 @@ setup(
     name="angle_sensor_sim",
     version="0.1.0",
     packages=find_packages(include=["angle_sensor_sim", "angle_sensor_sim.*"]),
+    package_data={"angle_sensor_sim": ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/angle_sensor_sim"]),
         ("share/angle_sensor_sim", ["package.xml"]),

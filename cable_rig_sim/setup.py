@@ -12,6 +12,7 @@ setup(
     name="cable_rig_sim",
     version="0.1.0",
     packages=find_packages(include=["cable_rig_sim", "cable_rig_sim.*"]),
+    package_data={"cable_rig_sim": ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/cable_rig_sim"]),
         ("share/cable_rig_sim", ["package.xml"]),

@@ -13,6 +13,7 @@ setup(
     version="0.1.0",
     packages=find_packages(include=["leveling_controller", "leveling_controller.*"]),
     package_data={
+        "leveling_controller": ["py.typed"],
         "leveling_controller.models": ["*.json", "*.csv", "*.md"],
         "leveling_controller.evaluation.experiment": ["*.yaml"],
     },

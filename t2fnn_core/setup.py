@@ -10,6 +10,7 @@ setup(
     name="t2fnn_core",
     version="0.1.0",
     packages=find_packages(include=["t2fnn_core", "t2fnn_core.*"]),
+    package_data={"t2fnn_core": ["py.typed"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/t2fnn_core"]),
         ("share/t2fnn_core", ["package.xml"]),
