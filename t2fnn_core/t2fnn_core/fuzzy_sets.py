@@ -58,7 +58,8 @@ class InputSets:
     def log_memberships(self, theta_deg: np.ndarray, sigma_deg: np.ndarray) -> np.ndarray:
         """Log membership grades, shape (N, n_sets), of clamped inputs ``theta_deg`` (N,)."""
         z = (theta_deg[:, None] - self.centres_deg) / sigma_deg
-        return -0.5 * z * z
+        log_mu: np.ndarray = -0.5 * z * z
+        return log_mu
 
 
 def _vector(value: object, field: str) -> np.ndarray:

@@ -19,28 +19,38 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, NoReturn, TypeVar, overload
 
 import numpy as np
 
 from .fuzzy_sets import InputSets
-from .network import IT2FNN, T1FNN, RuleGrid
+from .network import IT2FNN, T1FNN, RuleGrid, _Network
 
 FORMAT = "t2fnn-model"
 VERSION = 1
-Model = TypeVar("Model", IT2FNN, T1FNN)
+Model = TypeVar("Model", bound=_Network)
 
 
 class ModelFileError(ValueError):
     """A model file that cannot be used; the message names the file and the field."""
 
 
-def save_model(model: IT2FNN | T1FNN, path: str | Path) -> None:
+def save_model(model: _Network, path: str | Path) -> None:
     """Write ``model`` as JSON (atomically: a crash never leaves half a file)."""
+    if isinstance(model, IT2FNN):
+        kind = "it2fnn"
+        weights = {
+            "weights_lower_mm": model.weights_lower.tolist(),
+            "weights_upper_mm": model.weights_upper.tolist(),
+        }
+    elif isinstance(model, T1FNN):
+        kind, weights = "t1fnn", {"weights_mm": model.weights.tolist()}
+    else:
+        raise TypeError(f"not a model: {type(model).__name__}")
     doc: dict[str, Any] = {
         "format": FORMAT,
         "version": VERSION,
-        "kind": "it2fnn" if isinstance(model, IT2FNN) else "t1fnn",
+        "kind": kind,
         "tnorm": model.rules.tnorm,
         "inputs": [
             {
@@ -54,20 +64,20 @@ def save_model(model: IT2FNN | T1FNN, path: str | Path) -> None:
             for s in model.inputs
         ],
         "outputs": list(model.output_names),
+        **weights,
+        "metadata": model.metadata,
     }
-    if isinstance(model, IT2FNN):
-        doc["weights_lower_mm"] = model.weights_lower.tolist()
-        doc["weights_upper_mm"] = model.weights_upper.tolist()
-    else:
-        doc["weights_mm"] = model.weights.tolist()
-    doc["metadata"] = model.metadata
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1) + "\n")
     tmp.replace(path)
 
 
-def load_model(path: str | Path, expected: type[Model] | None = None) -> Model:
+@overload
+def load_model(path: str | Path, expected: None = None) -> IT2FNN | T1FNN: ...
+@overload
+def load_model(path: str | Path, expected: type[Model]) -> Model: ...
+def load_model(path: str | Path, expected: type[_Network] | None = None) -> _Network:
     """Read and validate a model file; ``expected`` restricts the kind."""
     path = Path(path)
     try:
@@ -90,14 +100,12 @@ def load_model(path: str | Path, expected: type[Model] | None = None) -> Model:
     tnorm = doc.get("tnorm")
     check.that(tnorm in ("product", "minimum"), "tnorm", "'product' or 'minimum'")
     raw_inputs = doc.get("inputs")
-    check.that(isinstance(raw_inputs, list) and raw_inputs, "inputs", "a non-empty list")
+    if not (isinstance(raw_inputs, list) and raw_inputs):
+        check.fail("inputs", "a non-empty list")
     inputs = tuple(check.input_sets(raw, f"inputs[{d}]") for d, raw in enumerate(raw_inputs))
     outputs = doc.get("outputs")
-    check.that(
-        isinstance(outputs, list) and outputs and all(isinstance(o, str) for o in outputs),
-        "outputs",
-        "a non-empty list of names",
-    )
+    if not (isinstance(outputs, list) and outputs and all(isinstance(o, str) for o in outputs)):
+        check.fail("outputs", "a non-empty list of names")
     try:
         rules = RuleGrid(inputs, tnorm)
     except ValueError as error:
@@ -129,35 +137,38 @@ class _Checker:
 
     def that(self, ok: bool, field: str, expected: str) -> None:
         if not ok:
-            where = f"field {field!r}" if field else "top level"
-            raise ModelFileError(f"{self.path}: {where}: expected {expected}")
+            self.fail(field, expected)
+
+    def fail(self, field: str, expected: str) -> NoReturn:
+        where = f"field {field!r}" if field else "top level"
+        raise ModelFileError(f"{self.path}: {where}: expected {expected}")
 
     def numbers(self, value: object, field: str, length: int | None = None) -> np.ndarray:
-        ok = isinstance(value, list) and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value
+        ok = (
+            isinstance(value, list)
+            and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value
+            )
+            and (length is None or len(value) == length)
         )
-        if length is not None:
-            ok = ok and len(value) == length  # type: ignore[arg-type]
         count = f"{length} " if length is not None else ""
         self.that(ok, field, f"a list of {count}finite numbers")
         return np.array(value, dtype=float)
 
     def matrix(self, value: object, field: str, shape: tuple[int, int]) -> np.ndarray:
-        self.that(
-            isinstance(value, list) and len(value) == shape[0],
-            field,
-            f"{shape[0]} rows (one per rule) of {shape[1]} numbers",
-        )
+        if not (isinstance(value, list) and len(value) == shape[0]):
+            self.fail(field, f"{shape[0]} rows (one per rule) of {shape[1]} numbers")
         return np.stack(
             [self.numbers(row, f"{field}[{k}]", shape[1]) for k, row in enumerate(value)]
         )
 
     def input_sets(self, raw: object, field: str) -> InputSets:
-        self.that(isinstance(raw, dict), field, "an object")
-        assert isinstance(raw, dict)
+        if not isinstance(raw, dict):
+            self.fail(field, "an object")
         name = raw.get("name")
-        self.that(isinstance(name, str) and bool(name), f"{field}.name", "a name")
+        if not (isinstance(name, str) and name):
+            self.fail(f"{field}.name", "a name")
         centres = self.numbers(raw.get("centres_deg"), f"{field}.centres_deg")
         n = len(centres)
         self.that(n > 0, f"{field}.centres_deg", "at least one set")
@@ -168,13 +179,12 @@ class _Checker:
             bool(np.all(upper >= lower)), f"{field}.sigma_upper_deg", "widths >= sigma_lower_deg"
         )
         labels = raw.get("labels")
-        self.that(
+        if not (
             isinstance(labels, list)
             and len(labels) == n
-            and all(isinstance(x, str) for x in labels),
-            f"{field}.labels",
-            f"{n} strings",
-        )
+            and all(isinstance(x, str) for x in labels)
+        ):
+            self.fail(f"{field}.labels", f"{n} strings")
         universe = self.numbers(raw.get("universe_deg"), f"{field}.universe_deg", 2)
         self.that(bool(universe[0] < universe[1]), f"{field}.universe_deg", "[lo, hi] with lo < hi")
         return InputSets(name, tuple(labels), centres, lower, upper, (universe[0], universe[1]))

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 import numpy as np
 
@@ -126,7 +126,8 @@ class RuleGrid:
             widths = np.stack(sigmas)[:, :, None]
             log_mu = -0.5 * z2[None] / widths**2  # (bands, S, N)
             log_f = log_mu[:, flat_index.T].min(axis=1)  # (bands, M, N)
-        return np.exp(log_f, out=log_f)
+        firing: np.ndarray = np.exp(log_f, out=log_f)
+        return firing
 
 
 class _Network:
@@ -139,7 +140,10 @@ class _Network:
     rules: RuleGrid
     output_names: tuple[str, ...]
     metadata: dict[str, Any]
-    _sigmas: list[np.ndarray]
+
+    @property
+    def _sigmas(self) -> list[np.ndarray]:
+        raise NotImplementedError  # each network's cached widths
 
     @property
     def inputs(self) -> tuple[InputSets, ...]:
@@ -177,14 +181,14 @@ class _Network:
     def save(self, path: str | Path) -> None:
         from .model_file import save_model
 
-        save_model(self, path)  # type: ignore[arg-type]
+        save_model(self, path)
 
     @classmethod
-    def load(cls, path: str | Path) -> Any:
+    def load(cls, path: str | Path) -> Self:
         """Read a model file of this kind (ModelFileError otherwise)."""
         from .model_file import load_model
 
-        return load_model(path, cls)  # type: ignore[type-var]
+        return load_model(path, cls)
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,7 +211,7 @@ class IT2FNN(_Network):
         object.__setattr__(self, "output_names", tuple(self.output_names))
 
     @cached_property
-    def _sigmas(self) -> list[np.ndarray]:  # type: ignore[override]
+    def _sigmas(self) -> list[np.ndarray]:
         return [
             np.concatenate([s.sigma_lower_deg for s in self.inputs]),
             np.concatenate([s.sigma_upper_deg for s in self.inputs]),
@@ -233,7 +237,8 @@ class IT2FNN(_Network):
     def predict(self, theta_deg: object) -> np.ndarray:
         """Crisp output (eq 11), mm: (n_outputs,) for one input, (N, n_outputs) for a batch."""
         lower, upper = self.predict_interval(theta_deg)
-        return 0.5 * (lower + upper)
+        u: np.ndarray = 0.5 * (lower + upper)
+        return u
 
     def with_weights(
         self, weights_lower: np.ndarray, weights_upper: np.ndarray, **metadata: Any
@@ -282,7 +287,7 @@ class T1FNN(_Network):
         object.__setattr__(self, "output_names", tuple(self.output_names))
 
     @cached_property
-    def _sigmas(self) -> list[np.ndarray]:  # type: ignore[override]
+    def _sigmas(self) -> list[np.ndarray]:
         return [np.concatenate([s.sigma_upper_deg for s in self.inputs])]
 
     @cached_property
@@ -291,7 +296,8 @@ class T1FNN(_Network):
 
     def _centroid(self, firing: np.ndarray) -> np.ndarray:
         sums = self._weights_and_ones @ firing[0]  # (n_outputs + 1, N)
-        return sums[:-1] / sums[-1]
+        u: np.ndarray = sums[:-1] / sums[-1]
+        return u
 
     def predict(self, theta_deg: object) -> np.ndarray:
         """Crisp output, mm: the firing-weighted average of the rule weights."""

@@ -107,7 +107,11 @@ def paper_rules(sigma_deg: tuple[float, float] = SIGMA_DEG) -> RuleGrid:
     return RuleGrid(inputs, "product")
 
 
-def table_to_weights(*tables: tuple) -> tuple[np.ndarray, np.ndarray]:
+# A rule table: rows of (lower, upper) interval weights in mm.
+RuleTable = tuple[tuple[tuple[float, float], ...], ...]
+
+
+def table_to_weights(*tables: RuleTable) -> tuple[np.ndarray, np.ndarray]:
     """Rule tables (row = theta_y set j, column = theta_x set i) -> weights (M, outputs).
 
     Rule k = i * n_y + j (theta_x set i, theta_y set j), as in RuleGrid.

@@ -417,7 +417,8 @@ class _Covariance:
 def _nearest_definite(cov: np.ndarray, p_max: float) -> np.ndarray:
     """The covariance (d, d) with its eigenvalues clipped into [p_max * 1e-12, p_max]."""
     values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-    return (vectors * np.clip(values, p_max * 1e-12, p_max)) @ vectors.T
+    clipped: np.ndarray = (vectors * np.clip(values, p_max * 1e-12, p_max)) @ vectors.T
+    return clipped
 
 
 def _midpoint_firing(model: IT2FNN, theta: np.ndarray) -> np.ndarray:
@@ -425,7 +426,8 @@ def _midpoint_firing(model: IT2FNN, theta: np.ndarray) -> np.ndarray:
     network, f(theta) ~ firing . c, used for the small corrections at stop readings."""
     f_lower, f_upper = model.firing_interval(theta)
     mid = f_lower + f_upper
-    return mid / mid.sum(axis=1, keepdims=True)
+    normalised: np.ndarray = mid / mid.sum(axis=1, keepdims=True)
+    return normalised
 
 
 def _model_of(model: IT2FNN, centre: np.ndarray, half_width: np.ndarray) -> IT2FNN:

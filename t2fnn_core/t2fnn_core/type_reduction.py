@@ -78,13 +78,15 @@ class SwitchKernel:
         n = firing.shape[2]
         sums = self.matrix @ firing.reshape(2 * n_rules, n)
         half = n_rules * n_ends
-        return (sums[:half] / sums[half:]).reshape(n_rules, n_ends, n)
+        values: np.ndarray = (sums[:half] / sums[half:]).reshape(n_rules, n_ends, n)
+        return values
 
     def signed_minimum(self, firing: np.ndarray) -> np.ndarray:
         """The optimum of every signed end (E, N): [y_l of each output; -y_r of each]."""
         if firing.shape[2] >= _MATMUL_BELOW:
             return self._prefix_minimum(firing)
-        return self.candidates(firing).min(axis=0)
+        best: np.ndarray = self.candidates(firing).min(axis=0)
+        return best
 
     def interval(self, firing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Type-reduced interval ends (y_l, y_r), each (n_outputs, N)."""
@@ -101,7 +103,7 @@ class SwitchKernel:
         num = self.ends @ f_lower  # (E, N)
         den = np.repeat(f_lower.sum(axis=0)[None], num.shape[0], axis=0)
         row, ratio = np.empty_like(num), np.empty_like(num)
-        best = np.full_like(num, np.inf)
+        best: np.ndarray = np.full_like(num, np.inf)
         for c in range(self.orders.shape[1]):
             np.take(spread, self.orders[:, c], axis=0, out=row, mode="clip")
             den += row
@@ -118,7 +120,8 @@ class SwitchKernel:
         """
         best = self.candidates(firing).argmin(axis=0)  # (E, N)
         ranks = np.argsort(self.orders, axis=1)  # (E, M)
-        return (ranks[:, None, :] <= best[:, :, None]).transpose(1, 0, 2)
+        upper: np.ndarray = (ranks[:, None, :] <= best[:, :, None]).transpose(1, 0, 2)
+        return upper
 
 
 def karnik_mendel(
