@@ -37,6 +37,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
@@ -102,7 +103,7 @@ class CableRigSimNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._stepping = MutuallyExclusiveCallbackGroup()
-        self._timer = None
+        self._timer: Timer | None = None
         if self.config.wall_timer:
             self._start_timer()
         self.get_logger().info(

@@ -18,7 +18,7 @@ from __future__ import annotations
 import signal
 import sys
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
     from rclpy.executors import Executor
@@ -88,7 +88,7 @@ def run_node(
     sys.exit(0)
 
 
-def _fail(prog: str, text: str) -> None:
+def _fail(prog: str, text: str) -> NoReturn:
     """One line on stderr and exit code 2 (the context is shut down by the caller's finally)."""
     print(f"{prog}: {text}".splitlines()[0], file=sys.stderr)
     sys.exit(2)

@@ -17,13 +17,16 @@ import dataclasses
 import weakref
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
 if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
     from rclpy.node import Node
+
+Config = TypeVar("Config", bound="DataclassInstance")
 
 Type = Parameter.Type
 _ARRAYS = (Type.DOUBLE_ARRAY, Type.INTEGER_ARRAY, Type.STRING_ARRAY, Type.BOOL_ARRAY)
@@ -126,7 +129,9 @@ def declare_one(node: Node, name: str, value: Any, spec: Param) -> None:
         node.declare_parameter(name, value, desc)
 
 
-def values(node: Node, names: Iterable[str], changes: Mapping[str, Any] | None = None) -> dict:
+def values(
+    node: Node, names: Iterable[str], changes: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """Current values of ``names`` (``changes`` applied) as Python values: arrays as tuples."""
     out = {}
     for name in names:
@@ -135,7 +140,7 @@ def values(node: Node, names: Iterable[str], changes: Mapping[str, Any] | None =
     return out
 
 
-def read(node: Node, config: type, changes: Mapping[str, Any] | None = None) -> Any:
+def read(node: Node, config: type[Config], changes: Mapping[str, Any] | None = None) -> Config:
     """An instance of the dataclass ``config`` from the node's parameters.
 
     Arrays become tuples, so the dataclass validates what it would get from Python.
@@ -154,7 +159,7 @@ def _infer(name: str, value: Any) -> Parameter.Type:
     if value and numbers and any(isinstance(v, float) for v in value):
         return Type.DOUBLE_ARRAY
     try:
-        kind = Type.from_parameter_value(value)
+        kind: Parameter.Type = Type.from_parameter_value(value)
     except TypeError:
         kind = Type.NOT_SET
     if kind in (Type.BYTE_ARRAY, Type.NOT_SET):
