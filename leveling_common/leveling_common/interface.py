@@ -92,7 +92,9 @@ def joint_positions(
 
 
 def output_values_m(
-    u_mm: Sequence[float], lower_mm: Sequence[float], upper_mm: Sequence[float]
+    u_mm: Sequence[float] | np.ndarray,
+    lower_mm: Sequence[float] | np.ndarray,
+    upper_mm: Sequence[float] | np.ndarray,
 ) -> np.ndarray:
     """The six /leveling/output values in the order of ``OUTPUT_LABELS``, m."""
     u_mm_ = [u_mm[0], u_mm[1], lower_mm[0], upper_mm[0], lower_mm[1], upper_mm[1]]

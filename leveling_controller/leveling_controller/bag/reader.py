@@ -413,7 +413,7 @@ class BagReader:
         ]
         lo = -1 if start_ns is None else start_ns
         hi = 1 << 64 if stop_ns is None else stop_ns
-        groups = (
+        groups: Iterator[list[tuple[int, int, int, bytes]]] = (
             [r for c in group for r in self._chunk_rows(file, c, ids)]
             for group in _clusters(chunks)
         )
@@ -448,7 +448,7 @@ class BagReader:
         return chunk_records(file.buf, head)
 
     def _damage(self, file: _File, chunk: ChunkIndex, why: str) -> Damage:
-        held = {}
+        held: dict[str, int] = {}
         end = chunk.chunk_start_offset + chunk.chunk_length + chunk.message_index_length
         for cid, offset in chunk.message_index_offsets.items():
             count = message_index_count(file.buf, offset, end)

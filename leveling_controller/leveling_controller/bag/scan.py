@@ -314,8 +314,8 @@ class _Scan:
                 target.setdefault(sch.id, sch)
             elif op == OP_CHANNEL:
                 ch = _channel(buf, pos + 9, end)
-                target = self.summary_channels if self.in_summary else r.channels
-                target.setdefault(ch.id, ch)
+                channels = self.summary_channels if self.in_summary else r.channels
+                channels.setdefault(ch.id, ch)
             elif op == OP_HEADER:
                 r.header_profile, _ = _string(buf, pos + 9, end)
             elif op == OP_MESSAGE:

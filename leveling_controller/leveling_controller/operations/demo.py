@@ -524,7 +524,7 @@ def _abort(stop: _Stop, dead: Child | None, why: str) -> int:
     if stop.requested:
         print("demo: interrupted")
         return 130
-    if dead is not None:
+    if dead is not None and dead.proc is not None:  # dead(): a started child that exited
         print(f"demo: {dead.name} exited with code {dead.proc.returncode}; its log ends:")
         print(dead.tail())
         return 1

@@ -146,8 +146,8 @@ def parse_vector3_stamped(data: bytes, what: str = "message") -> tuple[Vector3St
     """One Vector3Stamped, field by field, and its layout."""
     c = _Cursor(data, what)
     sec, nanosec, frame_id = c.header()
-    xyz = c.float64s("xyz", 3)
-    return Vector3Stamped(sec, nanosec, frame_id, xyz), c.layout()  # type: ignore[arg-type]
+    x, y, z = c.float64s("xyz", 3)
+    return Vector3Stamped(sec, nanosec, frame_id, (x, y, z)), c.layout()
 
 
 def parse_joint_state(data: bytes, what: str = "message") -> tuple[JointState, _Layout]:

@@ -331,8 +331,6 @@ class _Session:
             self.advance(self._draw(op.pause_s))
             reading = self.read()
         self.advance(op.final_look_s)
-        mm = lambda v: tuple(float(x) for x in np.asarray(v) * 1e3)  # noqa: E731
-        deg = lambda v: tuple(float(x) for x in v)  # noqa: E731
         return Adjustment(
             index=index,
             payload_mass_kg=mass,
@@ -342,16 +340,21 @@ class _Session:
             t_read_start_s=t_read,
             t_first_motion_s=t_first,
             t_end_s=t_end,
-            theta_read_deg=deg(first_read),
-            theta_rest_start_deg=deg(rest_start),
-            u_start_mm=mm(u_start),
-            u_end_mm=mm(rig.unit_pos_m),
-            u_level_change_mm=mm(level_m - u_start),
+            theta_read_deg=_xy(first_read),
+            theta_rest_start_deg=_xy(rest_start),
+            u_start_mm=_xy(u_start * 1e3),
+            u_end_mm=_xy(rig.unit_pos_m * 1e3),
+            u_level_change_mm=_xy((level_m - u_start) * 1e3),
             jogs=jogs,
-            final_read_deg=deg(reading),
-            final_rest_deg=deg(np.degrees(rig.rest_tilt_rad)),
+            final_read_deg=_xy(reading),
+            final_rest_deg=_xy(np.degrees(rig.rest_tilt_rad)),
             gave_up=bool(np.abs(reading).max() > tolerance),
         )
+
+
+def _xy(values: np.ndarray) -> tuple[float, float]:
+    x, y = values
+    return float(x), float(y)
 
 
 def simulate_session(

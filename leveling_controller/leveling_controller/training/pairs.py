@@ -222,7 +222,10 @@ def extract_pairs(
     p = params or ExtractionParams()
     seg = _Segmenter(angles, joints, p)
     rests = seg.rests
-    level = lambda v: v is not None and float(np.abs(v).max()) <= p.level_deg  # noqa: E731
+
+    def level(theta_deg: np.ndarray) -> bool:
+        return float(np.abs(theta_deg).max()) <= p.level_deg
+
     pairs: list[Pair] = []
     rejected: Counter[str] = Counter()
     i = 0
@@ -243,17 +246,17 @@ def extract_pairs(
         j, motions = i + 1, 1
         while seg.followed(j) and not seg.payload_changed(rests[j]):
             j, motions = j + 1, motions + 1  # the same payload: another jog or a trim
-        reason = None
+        reason: str | None = None
         end = seg.head(rests[j])
-        if not level(end):
+        if end is None or not level(end):
             reason = "interrupted" if seg.payload_changed(rests[j]) else "incomplete"
-        if reason is None and not settled:
+        elif theta is None or not settled:  # no start reading is never settled
             reason = "unsettled_start"
-        if reason is None and seg.max_abs_pos_m(i, j) >= p.stroke_m - p.stroke_margin_m:
+        elif seg.max_abs_pos_m(i, j) >= p.stroke_m - p.stroke_margin_m:
             reason = "at_stroke"
-        if reason is None and float(np.abs(theta).max()) > p.max_abs_theta_deg:
+        elif float(np.abs(theta).max()) > p.max_abs_theta_deg:
             reason = "out_of_range"
-        if reason is None:
+        else:
             u = (joints.pos_m[rests[j].first] - joints.pos_m[start.last]) * 1e3
             pairs.append(
                 Pair(
@@ -263,10 +266,10 @@ def extract_pairs(
                     theta_deg=(float(theta[0]), float(theta[1])),
                     u_mm=(float(u[0]), float(u[1])),
                     motions=motions,
-                    theta_end_deg=(float(end[0]), float(end[1])),  # type: ignore[index]
+                    theta_end_deg=(float(end[0]), float(end[1])),
                 )
             )
-        else:
+        if reason is not None:
             rejected[reason] += 1
         # The end rest may hold the next payload's start; a broken-off one cannot.
         i = j + 1 if reason == "incomplete" else j

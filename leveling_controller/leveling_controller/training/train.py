@@ -28,13 +28,14 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
 from leveling_common.interface import INCLINATION, JOINT_STATES, resolve
 from t2fnn_core import IT2FNN, IlseResult, paper_model, train_ilse
 from t2fnn_core.tables import rule_table_csv, rule_table_markdown
+from t2fnn_core.training import Eq16
 
 from .pairs import Extraction, extract_pairs, read_bag_series, write_pairs_csv
 
@@ -57,7 +58,7 @@ class TrainOptions:
 
     forgetting: float = 0.9
     p0: float = 100.0
-    eq16: str = "printed"
+    eq16: Eq16 = "printed"
     passes: int = 1
     spread_sigmas: float = 1.0
     network_preset: str = "paper"
@@ -90,7 +91,7 @@ def train_from_bag(bag: Path, out: Path, options: TrainOptions) -> dict[str, Any
         extraction.u_mm,
         forgetting=options.forgetting,
         p0=options.p0,
-        eq16=options.eq16,  # type: ignore[arg-type]
+        eq16=options.eq16,
         passes=options.passes,
         rmse_every=options.rmse_every,
         spread_sigmas=options.spread_sigmas,
@@ -250,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--p0", type=float, default=TrainOptions.p0, help="P0 = p0 * I")
     parser.add_argument(
         "--eq16",
-        choices=("printed", "exponential"),
+        choices=get_args(Eq16),
         default=TrainOptions.eq16,
         help="eq 16 as printed (no 1/lambda) or with exponential forgetting",
     )

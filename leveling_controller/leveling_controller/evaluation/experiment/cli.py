@@ -67,7 +67,7 @@ def run_paper(
         "paper", out, specs, jobs, seed=seed, model_path=model_path or "default"
     )
     summary = doc["summary"] = paper.summarise(results)
-    doc["comparison"] = paper.comparison(results, seed)
+    comp = doc["comparison"] = paper.comparison(results, seed)
     for i, start_deg in enumerate(paper.PAPER_STARTS_DEG):
         plots.fig7(results, start_deg, out / f"fig7_start{i}.png")
         plots.fig8(results, start_deg, out / f"fig8_start{i}.png")
@@ -82,7 +82,6 @@ def run_paper(
         "| network | runs | levelled in 20 s | mean settle (s) | max settle (s) | mean STD (deg) | travel floor (s) |",
         rows,
     )
-    comp = doc["comparison"]
     line = (
         f"T2FNN / T1FNN across-run STD over the first {comp['window_s']:g} s: "
         f"{plots.fmt_ci(comp['std_ratio'])} (95 % paired bootstrap, {comp['n_pairs']} pairs): "
@@ -94,6 +93,11 @@ def run_paper(
     return doc
 
 
+def _percent(rate: object) -> str:
+    """A success rate for the tables; None (no runs) reads "n/a"."""
+    return f"{100 * rate:.0f} %" if isinstance(rate, float) else "n/a"
+
+
 def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
     specs = sweep.sweep_specs(n, seed, model_path)
     results, doc = _run_protocol(
@@ -102,7 +106,7 @@ def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -
     summary = doc["summary"] = sweep.summarise(results)
     plots.sweep_figure(results, out / "sweep_settling.png")
     rows = [
-        f"| {plots.LABELS[controller]} | {s['runs']} | {100 * s['success_rate']:.0f} % | {plots.fmt(s['median_settle_s'])} | "
+        f"| {plots.LABELS[controller]} | {s['runs']} | {_percent(s['success_rate'])} | {plots.fmt(s['median_settle_s'])} | "
         f"{plots.fmt(s['p90_settle_s'])} | {plots.fmt(s['max_settle_s'])} | {plots.fmt(s['median_excess_over_floor_s'])} |"
         for controller, s in summary.items()
     ]

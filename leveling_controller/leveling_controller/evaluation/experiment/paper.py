@@ -7,6 +7,8 @@ different runs are independent.
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 
 from . import stats
@@ -65,9 +67,17 @@ def summarise(results: list[RunResult]) -> dict[str, dict[str, object]]:
     return summary
 
 
+class Comparison(TypedDict):
+    n_pairs: int
+    window_s: float
+    std_ratio: stats.Interval
+    verdict: str
+    settle_diff_s: stats.Interval
+
+
 def comparison(
     results: list[RunResult], seed: int, n_boot: int = 2000, window_s: float = 20.0
-) -> dict[str, object]:
+) -> Comparison:
     """T2/T1 across-run STD ratio (over the first `window_s`, the study's episode length)
     and mean settling difference of the protocol, with 95 % paired-bootstrap intervals
     (pairs resampled within each start, as in the study)."""

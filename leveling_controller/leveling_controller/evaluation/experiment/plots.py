@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -23,7 +25,7 @@ def fmt(value: object, digits: int = 2) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
-def fmt_ci(value: dict, digits: int = 2) -> str:
+def fmt_ci(value: Mapping[str, Any], digits: int = 2) -> str:
     """An estimate with its interval: 0.95 [0.88, 1.02]."""
     est, (lo, hi) = value["estimate"], value["ci95"]
     text = ["n/a" if v is None else f"{v:.{digits}f}" for v in (est, lo, hi)]
@@ -112,9 +114,10 @@ def study_figure(doc: dict, path: Path) -> None:
         mine = [c for c in doc["conditions"] if c["field"] == factor["field"]]
         points = [(factor["default"], "nominal", c) for c in nominal]
         points += [(c["level_value"], str(c["level"]), c) for c in mine]
-        numeric = [_level_position(v) for v, _, _ in points]
-        if None in numeric:
-            numeric = list(range(len(points)))
+        positions = [_level_position(v) for v, _, _ in points]
+        numeric = [p for p in positions if p is not None]
+        if len(numeric) < len(positions):
+            numeric = [float(i) for i in range(len(points))]
             ax.set_xticks(numeric, [label for _, label, _ in points], rotation=30)
         else:  # in level order, the nominal among them
             order = np.argsort(numeric, kind="stable")

@@ -171,10 +171,10 @@ def write_report(
     out.write_text("\n".join(lines) + "\n")
 
 
-def _sweep_medians(sweep: dict, n_boot: int = 2000) -> dict[str, dict]:
+def _sweep_medians(sweep: dict, n_boot: int = 2000) -> dict[str, stats.Interval]:
     """Median settling per controller with a percentile bootstrap interval over payloads."""
     rng = np.random.default_rng(np.random.SeedSequence(sweep["seed"], spawn_key=(0x5EE9,)))
-    out = {}
+    out: dict[str, stats.Interval] = {}
     for name in sweep["summary"]:
         settle = np.array(
             [

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -90,7 +91,14 @@ def boot_mean(x: np.ndarray, res: Resamples) -> np.ndarray:
     return total / sum(rows.size for rows in res.rows)
 
 
-def interval(estimate: float, replicates: np.ndarray) -> dict[str, object]:
+class Interval(TypedDict):
+    """An estimate with its 95 % interval, as the results documents hold it."""
+
+    estimate: float
+    ci95: list[float]
+
+
+def interval(estimate: float, replicates: np.ndarray) -> Interval:
     """{"estimate", "ci95"}: the percentile interval of the finite replicates."""
     finite = replicates[np.isfinite(replicates)]
     lo, hi = np.percentile(finite, [2.5, 97.5]) if finite.size else (math.nan, math.nan)

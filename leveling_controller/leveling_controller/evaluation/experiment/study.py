@@ -155,7 +155,9 @@ def summarise(
         np.random.default_rng(seed_sequence(seed, condition, BOOTSTRAP_STREAM)),
     )
 
-    def spread_with_ci(x: dict[str, np.ndarray]) -> tuple[dict, dict]:
+    def spread_with_ci(
+        x: dict[str, np.ndarray],
+    ) -> tuple[stats.Interval, dict[str, stats.Interval]]:
         est = {net: stats.spread(x[net], strata) for net in NETWORKS}
         reps = {net: stats.boot_spread(x[net], boot) for net in NETWORKS}
         per_net = {net: stats.interval(est[net], reps[net]) for net in NETWORKS}

@@ -18,6 +18,7 @@ import math
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -137,7 +138,11 @@ def _field_default(field: str) -> object:
                 "(is the simulator that adds it merged?)"
             )
         f = known[name]
-        return f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if f.default is not dataclasses.MISSING:
+            return f.default
+        if f.default_factory is not dataclasses.MISSING:
+            return f.default_factory()
+        raise StudySpecError(f"field {field!r}: {cls.__name__}.{name} has no default")
     if field not in EPISODE_FIELDS:
         raise StudySpecError(
             f"field {field!r} is not one of {', '.join(EPISODE_FIELDS)}, "
@@ -271,7 +276,8 @@ def pair_specs(
     values = dict(spec.defaults)
     if condition.field and condition.field != TRAINING_FIELD:
         values[condition.field] = condition.level
-    kwargs: dict[str, object] = {}
+    # EpisodeSpec fields named by the study file at run time (checked by _field_default).
+    kwargs: dict[str, Any] = {}
     extra: dict[str, list[tuple[str, object]]] = {"rig": [], "sensor": []}
     for field in sorted(values):  # a fixed order of draws
         value = _draw(values[field], _field_default(field), rng)
@@ -281,7 +287,7 @@ def pair_specs(
         else:
             kwargs[field] = value
     start = spec.starts_deg[index % len(spec.starts_deg)]
-    common = dict(
+    common: dict[str, Any] = dict(
         initial_deg=start,
         seed=episode_seed,
         model_path=model_path,
