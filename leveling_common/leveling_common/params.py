@@ -17,16 +17,20 @@ import dataclasses
 import weakref
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
 if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
     from rclpy.node import Node
 
-Config = TypeVar("Config", bound="DataclassInstance")
+
+class _Dataclass(Protocol):
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
+
+
+Config = TypeVar("Config", bound=_Dataclass)
 
 Type = Parameter.Type
 _ARRAYS = (Type.DOUBLE_ARRAY, Type.INTEGER_ARRAY, Type.STRING_ARRAY, Type.BOOL_ARRAY)
