@@ -7,6 +7,8 @@ lazy import cannot hide a dependency.
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -122,3 +124,12 @@ def test_no_node_imports_another_node(node: str, others: tuple[str, ...]) -> Non
     path = REPO / node / node / "node.py"
     bad = {n for n in imported_modules(path) if n.split(".")[0] in others}
     assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
+
+
+def test_the_bag_library_loads_rclpy_only_where_a_function_needs_it() -> None:
+    # rclpy types are named under TYPE_CHECKING: reading or writing a bag needs no ROS.
+    modules = sorted(p.stem for p in sources(CONTROLLER / "bag") if p.stem != "__init__")
+    code = "import sys\n" + "".join(f"import leveling_controller.bag.{m}\n" for m in modules)
+    code += "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -93,6 +93,9 @@ def test_the_overlay_holds_markers_manifests_launch_config_and_executables(works
         assert (site / "site-packages" / shipped[1]).read_bytes() == (
             REPO / shipped[0] / shipped[1]
         ).read_bytes()
+        for package in ament.PACKAGES:  # and each says it is typed (PEP 561)
+            lib = ws / "install" / package / "lib" / site.name / "site-packages"
+            assert (lib / package / "py.typed").is_file(), package
     assert (ws / "install" / "leveling_controller" / "share" / "leveling_controller" / "launch"
             / "leveling.launch.xml").is_file()  # fmt: skip
 

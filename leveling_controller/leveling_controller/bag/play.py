@@ -14,7 +14,7 @@ import sys
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from . import schema
 from .cli import run_cli, without_ros_args
@@ -22,10 +22,15 @@ from .errors import BagError
 from .reader import BagReader, Damage, damage_summary
 from .topic import Topic, keep_last_qos
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.publisher import Publisher
+    from rclpy.qos import QoSProfile
+
 _SLICE_S = 0.05  # longest uninterrupted sleep: how quickly a stop request is noticed
 
 
-def replay_qos(topic: Topic, depth: int = 100) -> Any:
+def replay_qos(topic: Topic, depth: int = 100) -> QoSProfile:
     """The publisher QoS for a recorded topic: what its publishers offered when recorded."""
     offered = topic.offered_qos
     reliable = all(q.get("reliability") != "best_effort" for q in offered)
@@ -51,7 +56,7 @@ class Player:
 
     def __init__(
         self,
-        node: Any,
+        node: Node,
         bag: BagReader,
         *,
         rate: float = 1.0,
@@ -84,7 +89,7 @@ class Player:
         self._publishers = {
             name: self._publisher(bag.topics[name], remap.get(name, name)) for name in self.topics
         }
-        self._clock = None
+        self._clock: Publisher | None = None
         if self.clock_period_ns:
             from rclpy.qos import QoSProfile
             from rosgraph_msgs.msg import Clock
@@ -92,7 +97,7 @@ class Player:
             self._clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
         self.published = 0
 
-    def _publisher(self, topic: Topic, name: str) -> Any:
+    def _publisher(self, topic: Topic, name: str) -> Publisher:
         from rclpy.exceptions import NameValidationException
 
         cls = schema.message_class(topic.type)

@@ -17,13 +17,20 @@ import time
 from collections.abc import Callable, Collection, Sequence
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import schema
 from .cli import run_cli, without_ros_args
 from .errors import BagError
 from .topic import Topic, keep_last_qos
 from .writer import COMPRESSIONS, BagWriter
+
+if TYPE_CHECKING:
+    from rclpy.executors import Executor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+    from rclpy.subscription import Subscription
+    from rclpy.task import Future
 
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
 
@@ -36,7 +43,7 @@ def _stamp_ns(data: bytes) -> int:
     return max(sec * 1_000_000_000 + nsec, 0)
 
 
-def adapted_qos(offered: Sequence[Any], depth: int) -> Any:
+def adapted_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
     """The subscription QoS that receives from every offering publisher (rosbag2's rule).
 
     Reliable only when every publisher is reliable (a reliable subscription gets nothing from
@@ -63,7 +70,7 @@ class Recorder:
 
     def __init__(
         self,
-        node: Any,
+        node: Node,
         writer: BagWriter,
         *,
         topics: Collection[str] = (),
@@ -77,7 +84,7 @@ class Recorder:
         self._regex = re.compile(regex) if regex else None
         self._exclude = re.compile(exclude) if exclude else None
         self._depth = depth
-        self._subscriptions: dict[str, tuple[Any, Any]] = {}  # topic -> (subscription, qos)
+        self._subscriptions: dict[str, tuple[Subscription, QoSProfile]] = {}
         self._ignored: set[str] = set()
 
     def wanted(self, name: str) -> bool:
@@ -121,7 +128,7 @@ class Recorder:
             changed.append(name)
         return changed
 
-    def _add_topic(self, name: str, type_name: str, offered: list[Any]) -> bool:
+    def _add_topic(self, name: str, type_name: str, offered: list[QoSProfile]) -> bool:
         try:
             schema.message_class(type_name)
             topic = Topic(
@@ -136,7 +143,13 @@ class Recorder:
             return False
         return True
 
-    def _subscribe(self, name: str, type_name: str, qos: Any, current: Any) -> None:
+    def _subscribe(
+        self,
+        name: str,
+        type_name: str,
+        qos: QoSProfile,
+        current: tuple[Subscription, QoSProfile] | None,
+    ) -> None:
         if current is not None:
             self.node.destroy_subscription(current[0])
             self.node.get_logger().info(f"{name}: publishers changed, re-subscribed with {qos}")
@@ -160,7 +173,15 @@ class Recorder:
                         break
                     store(*taken)
 
-        sub = self.node.create_subscription(cls, name, on_message, qos, raw=True)
+        # rclpy also passes the message info to a callback of two parameters; its annotation
+        # (Callable[[MsgType], None]) leaves that form out.
+        sub = self.node.create_subscription(
+            cls,
+            name,
+            on_message,  # type: ignore[arg-type]
+            qos,
+            raw=True,
+        )
         self._subscriptions[name] = (sub, qos)
 
     def _ignore(self, name: str, why: str) -> None:
@@ -185,9 +206,9 @@ def progress_line(writer: BagWriter, elapsed_s: float, rate_hz: float) -> str:
 
 
 def run(
-    executor: Any,
+    executor: Executor,
     recorder: Recorder,
-    stop: Any,
+    stop: Future,
     *,
     poll_interval_s: float = 1.0,
     flush_interval_s: float = 0.25,
@@ -304,7 +325,7 @@ def _record(argv: list[str]) -> int:
     return 0
 
 
-def _record_with(node: Any, writer: BagWriter, args: argparse.Namespace) -> None:
+def _record_with(node: Node, writer: BagWriter, args: argparse.Namespace) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.task import Future
 

@@ -14,11 +14,14 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from .errors import BagError
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 _INTS = (f"{s}int{n}" for s in ("", "u") for n in (8, 16, 32, 64))
 PRIMITIVES = frozenset(("bool", "byte", "char", "float32", "float64", "string", "wstring", *_INTS))
@@ -131,7 +134,7 @@ def _duration(ns: int) -> dict[str, int]:
     return {"sec": sec, "nsec": nsec}
 
 
-def qos_dict(profile: Any) -> dict[str, Any]:
+def qos_dict(profile: QoSProfile) -> dict[str, Any]:
     """One rclpy QoSProfile as a rosbag2 (metadata version 9) offered_qos_profiles entry."""
     return {
         "history": profile.history.name.lower(),

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+if TYPE_CHECKING:  # rclpy is imported where a function needs it: reading a bag needs no ROS
+    from rclpy.qos import QoSProfile
 
 
 class Topic(NamedTuple):
@@ -21,7 +24,7 @@ class Topic(NamedTuple):
     type_hash: str = ""
 
 
-def keep_last_qos(depth: int, *, reliable: bool, latched: bool) -> Any:
+def keep_last_qos(depth: int, *, reliable: bool, latched: bool) -> QoSProfile:
     """A keep-last QoS profile: the one shape both the recorder and the player build."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
