@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ from leveling_controller.bag import schema
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
 from leveling_controller.bag.topic import Topic
-from leveling_controller.bag.writer import BagWriter
+from leveling_controller.bag.writer import BagWriter, McapFile
 
 TOPIC = Topic("/rig/position_commands", "std_msgs/msg/Float64MultiArray", (), "")
 T0 = 1_700_000_000 * 10**9
@@ -113,3 +114,43 @@ def test_schema_text_and_hash_follow_rosbag2() -> None:
     assert not schema.header_first("std_msgs/msg/Float64MultiArray")
     with pytest.raises(BagError, match="no_such_pkg"):
         schema.message_definition("no_such_pkg/msg/Thing")
+
+
+def test_misuse_of_the_writer_raises_bag_error_naming_the_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "misuse"
+    writer, at = BagWriter(bag), re.escape(str(bag))
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot write /rig/x$"):
+        writer.write("/rig/x", _cdr(0), T0, T0)
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot add topic {TOPIC.name}$"):
+        writer.add_topic(TOPIC)
+    writer.open()
+    writer.add_topic(TOPIC)
+    writer.write(TOPIC.name, _cdr(1), T0, T0)
+    with pytest.raises(BagError, match=rf"^{at}: cannot write /rig/other: no such topic added$"):
+        writer.write("/rig/other", _cdr(2), T0 + 1, T0 + 1)
+    writer.close()
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot write {TOPIC.name}$"):
+        writer.write(TOPIC.name, _cdr(3), T0 + 2, T0 + 2)
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot add topic {TOPIC.name}$"):
+        writer.add_topic(TOPIC)
+    # The refusals lost nothing and added nothing: the bag holds the one good message.
+    assert _rosbags_values(bag) == [1.0]
+    with BagReader(bag) as reader:
+        assert list(reader.topics) == [TOPIC.name]
+
+
+def test_misuse_of_a_single_file_raises_bag_error_naming_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "one.mcap"
+    mcap, at = McapFile(path), re.escape(str(path))
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot add topic {TOPIC.name}$"):
+        mcap.add_topic(TOPIC, schema.message_definition(TOPIC.type))
+    mcap.open()
+    channel = mcap.add_topic(TOPIC, schema.message_definition(TOPIC.type))
+    with pytest.raises(BagError, match=rf"^{at}: no channel {channel + 1}; add its topic first$"):
+        mcap.write(channel + 1, _cdr(0), T0, T0)
+    mcap.write(channel, _cdr(1), T0, T0)
+    mcap.close()
+    with pytest.raises(BagError, match=rf"^{at} is not open: cannot write to channel {channel}$"):
+        mcap.write(channel, _cdr(2), T0, T0)
+    messages = [r for r in StreamReader(str(path)).records if isinstance(r, Message)]
+    assert [(m.channel_id, m.data) for m in messages] == [(channel, _cdr(1))]

@@ -135,6 +135,7 @@ class McapFile:
 
     def add_topic(self, topic: Topic, definition: str) -> int:
         """Register a topic (and its type's schema, once) and return its channel id."""
+        self._open_stream(f"add topic {topic.name}")
         builder = RecordBuilder()
         sch = self._schemas.get(topic.type)
         if sch is None:
@@ -161,6 +162,9 @@ class McapFile:
 
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one message (raw CDR bytes) to the open chunk."""
+        self._open_stream(f"write to channel {channel_id}")
+        if channel_id not in self._counts:
+            raise BagError(f"{self.path}: no channel {channel_id}; add its topic first")
         if not self._index:
             self._chunk_start = self._chunk_end = log_time_ns
         seq = self._sequence.get(channel_id, 0) + 1
@@ -245,7 +249,6 @@ class McapFile:
                 stream.close()
 
     def _finish(self) -> None:
-        assert self._stream is not None
         self.flush()
         builder = RecordBuilder()
         DataEnd(data_section_crc=0).write(builder)
@@ -293,9 +296,13 @@ class McapFile:
             schema_count=len(self._schemas),
         )
 
+    def _open_stream(self, doing: str) -> BinaryIO:
+        if self._stream is None:
+            raise BagError(f"{self.path} is not open: cannot {doing}")
+        return self._stream
+
     def _tell(self) -> int:
-        assert self._stream is not None, f"{self.path} is not open"
-        return self._stream.tell()
+        return self._open_stream("write").tell()
 
     def _write(self, data: bytes) -> None:
         """Write and hand to the OS; a write error (ENOSPC, EIO, ...) becomes a BagError.
@@ -305,10 +312,10 @@ class McapFile:
         """
         if self._failed is not None:
             raise BagError(str(self._failed))
-        assert self._stream is not None, f"{self.path} is not open"
+        stream = self._open_stream("write")
         try:
-            self._stream.write(data)
-            self._stream.flush()
+            stream.write(data)
+            stream.flush()
         except OSError as exc:
             self._failed = BagError(f"cannot write {self.path}: {exc.strerror or exc}")
             raise self._failed from None
@@ -383,22 +390,36 @@ class BagWriter:
         return self.bytes_closed + (self._file.size_bytes if self._file else 0)
 
     def add_topic(self, topic: Topic) -> None:
-        """Register a topic; its messages can then be written. Re-adding one is a no-op."""
+        """Register a topic; its messages can then be written. Re-adding one is a no-op.
+
+        Raises:
+            BagError: The bag is not open, or the topic's type is not installed.
+        """
+        file = self._open_file(f"add topic {topic.name}")
         if topic.name in self._topics:
             return
         definition = schema.message_definition(topic.type)
         self._topics[topic.name] = topic
-        assert self._file is not None, f"{self.path} is not open"
-        self._channel[topic.name] = self._file.add_topic(topic, definition)
+        self._channel[topic.name] = file.add_topic(topic, definition)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        """Write one message of an added topic."""
-        file = self._file
-        assert file is not None, f"{self.path} is not open"
+        """Write one message of an added topic.
+
+        Raises:
+            BagError: The bag is not open, the topic was not added, or the write failed.
+        """
+        file = self._open_file(f"write {topic}")
+        if topic not in self._channel:
+            raise BagError(f"{self.path}: cannot write {topic}: no such topic added")
         if self._files[-1].message_count and self._split_due(file, log_time_ns):
             file = self._next_file()
         file.write(self._channel[topic], data, log_time_ns, publish_time_ns)
         self._files[-1].add(topic, log_time_ns)
+
+    def _open_file(self, doing: str) -> McapFile:
+        if self._file is None:
+            raise BagError(f"{self.path} is not open: cannot {doing}")
+        return self._file
 
     def _split_due(self, file: McapFile, log_time_ns: int) -> bool:
         if self._max_size and file.size_bytes >= self._max_size:
