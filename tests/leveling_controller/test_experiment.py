@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from leveling_controller.evaluation.experiment import main
+from leveling_controller.evaluation.experiment import cli, main
 from leveling_controller.evaluation.experiment.paper import (
     PAPER_STARTS_DEG,
     across_run_std_deg,
@@ -103,6 +103,13 @@ def test_sweep_specs_cover_the_ranges_and_share_payloads() -> None:
         same = [s for s in specs if s.tags["payload"] == i]
         assert {s.controller for s in same} == {"t2fnn", "t1fnn", "pi"}
         assert len({(s.initial_deg, s.payload_mass_kg, s.seed) for s in same}) == 1
+
+
+def test_a_sweep_without_runs_tabulates_no_rate(tmp_path: Path) -> None:
+    doc = cli.run_sweep(tmp_path, 0, seed=1, jobs=1, model_path="")
+    table = (tmp_path / "results.md").read_text().splitlines()
+    assert all(s["runs"] == 0 and s["success_rate"] is None for s in doc["summary"].values())
+    assert [row.split(" | ")[2] for row in table[2:]] == ["n/a"] * len(doc["summary"])
 
 
 def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:

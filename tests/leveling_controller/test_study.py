@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from leveling_controller.evaluation.episodes import BatchResult, EpisodeSpec
-from leveling_controller.evaluation.experiment import main, stats, study
+from leveling_controller.evaluation.experiment import main, stats, study, study_spec
 from leveling_controller.evaluation.experiment.study_spec import (
     Condition,
     StudySpecError,
@@ -351,6 +351,16 @@ def test_the_default_spec_fits_the_time_budget() -> None:
 def test_bad_factors_are_refused(factor: dict, message: str) -> None:
     with pytest.raises(StudySpecError, match=message):
         small_spec(factors=[factor])
+
+
+def test_a_field_without_a_default_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    @dataclasses.dataclass(frozen=True)
+    class Required:
+        stiffness_n_per_m: float
+
+    monkeypatch.setattr(study_spec, "RigParams", Required)
+    with pytest.raises(StudySpecError, match=r"Required\.stiffness_n_per_m has no default"):
+        small_spec(factors=[{"name": "k", "field": "rig:stiffness_n_per_m", "levels": [1.0]}])
 
 
 def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:

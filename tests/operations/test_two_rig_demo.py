@@ -36,7 +36,7 @@ def first_and_last(bag: Path, topic: str) -> tuple[tuple[float, ...], tuple[floa
 
     def row(m: object) -> tuple[float, ...]:
         if hasattr(m, "vector"):
-            return (math.degrees(m.vector.x), math.degrees(m.vector.y))  # type: ignore[attr-defined]
+            return (math.degrees(m.vector.x), math.degrees(m.vector.y))
         return tuple(1e3 * p for p in m.position[:2])  # type: ignore[attr-defined]
 
     return row(values[0]), row(values[-1])

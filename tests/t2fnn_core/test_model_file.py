@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from t2fnn_core import IT2FNN, T1FNN, ModelFileError, load_model, paper_model
+from t2fnn_core.model_file import save_model
 
 
 def test_round_trip_is_exact(tmp_path: Path) -> None:
@@ -90,3 +91,9 @@ def test_missing_and_corrupt_files(tmp_path: Path) -> None:
     binary.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ModelFileError):
         load_model(binary)
+
+
+def test_only_a_network_is_saved(tmp_path: Path) -> None:
+    with pytest.raises(TypeError, match="not a model: RuleGrid"):
+        save_model(paper_model().rules, tmp_path / "rules.json")
+    assert not list(tmp_path.iterdir())
