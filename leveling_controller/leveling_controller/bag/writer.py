@@ -162,8 +162,9 @@ class McapFile:
 
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one message (raw CDR bytes) to the open chunk."""
-        self._open_stream(f"write to channel {channel_id}")
-        if channel_id not in self._counts:
+        # Checked inline, so that no error text is formatted per message.
+        if self._stream is None or channel_id not in self._counts:
+            self._open_stream(f"write to channel {channel_id}")
             raise BagError(f"{self.path}: no channel {channel_id}; add its topic first")
         if not self._index:
             self._chunk_start = self._chunk_end = log_time_ns
@@ -408,8 +409,9 @@ class BagWriter:
         Raises:
             BagError: The bag is not open, the topic was not added, or the write failed.
         """
-        file = self._open_file(f"write {topic}")
-        if topic not in self._channel:
+        file = self._file
+        if file is None or topic not in self._channel:  # inline, as in McapFile.write
+            self._open_file(f"write {topic}")
             raise BagError(f"{self.path}: cannot write {topic}: no such topic added")
         if self._files[-1].message_count and self._split_due(file, log_time_ns):
             file = self._next_file()
