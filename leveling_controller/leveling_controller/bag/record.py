@@ -40,7 +40,8 @@ def _stamp_ns(data: bytes) -> int:
     if len(data) < 12:
         return 0
     sec, nsec = _STAMP.unpack_from(data, 4) if data[1] & 1 else struct.unpack_from(">iI", data, 4)
-    return max(sec * 1_000_000_000 + nsec, 0)
+    stamp_ns: int = sec * 1_000_000_000 + nsec
+    return max(stamp_ns, 0)
 
 
 def adapted_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:

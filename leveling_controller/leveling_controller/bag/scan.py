@@ -154,7 +154,7 @@ def message_index_count(buf: Any, offset: int, limit: int) -> int | None:
     op, length = _RECORD.unpack_from(buf, offset)
     if op != OP_MESSAGE_INDEX or offset + 9 + length > len(buf) or length < 6:
         return None
-    (nbytes,) = _U32.unpack_from(buf, offset + 11)
+    nbytes: int = _U32.unpack_from(buf, offset + 11)[0]
     if nbytes + 6 != length or nbytes % 16:
         return None
     return nbytes // 16
@@ -293,7 +293,7 @@ class _Scan:
         if pos + 9 > self.size:
             return None
         op, length = _RECORD.unpack_from(buf, pos)
-        end = pos + 9 + length
+        end: int = pos + 9 + length
         if op not in KNOWN_OPCODES or end > self.size:
             return None
         if op == OP_CHUNK:
@@ -357,7 +357,8 @@ class _Scan:
         return head.end
 
     def _summary_crc_holds(self, footer_pos: int) -> bool:
-        summary_start, _, crc = struct.unpack_from("<QQI", self.buf, footer_pos + 9)
+        footer: tuple[int, int, int] = struct.unpack_from("<QQI", self.buf, footer_pos + 9)
+        summary_start, _, crc = footer
         if not summary_start or crc == 0 or summary_start > footer_pos:
             return False
         return zlib.crc32(self.buf[summary_start : footer_pos + 9 + 16]) == crc

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import BinaryIO
 
@@ -29,6 +29,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     MessageIndex,
     Schema,
     Statistics,
@@ -57,7 +58,8 @@ def _compressor(name: str) -> Callable[[bytes], bytes]:
     if name == "lz4":
         import lz4.frame
 
-        return lz4.frame.compress
+        compress: Callable[[bytes], bytes] = lz4.frame.compress  # lz4 ships no annotations
+        return compress
     if name == "":
         return bytes
     raise BagError(f"unknown compression {name!r}; use one of zstd, lz4 or none")
@@ -257,7 +259,7 @@ class McapFile:
         summary_start = self._tell()
         groups: list[SummaryOffset] = []
 
-        def group(opcode: int, records: list) -> None:
+        def group(opcode: int, records: Sequence[McapRecord]) -> None:
             begin = builder.count
             for record in records:
                 record.write(builder)
