@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import BinaryIO
 
@@ -29,6 +29,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     MessageIndex,
     Schema,
     Statistics,
@@ -57,7 +58,8 @@ def _compressor(name: str) -> Callable[[bytes], bytes]:
     if name == "lz4":
         import lz4.frame
 
-        return lz4.frame.compress
+        compress: Callable[[bytes], bytes] = lz4.frame.compress  # lz4 ships no annotations
+        return compress
     if name == "":
         return bytes
     raise BagError(f"unknown compression {name!r}; use one of zstd, lz4 or none")
@@ -135,6 +137,7 @@ class McapFile:
 
     def add_topic(self, topic: Topic, definition: str) -> int:
         """Register a topic (and its type's schema, once) and return its channel id."""
+        self._open_stream(f"add topic {topic.name}")
         builder = RecordBuilder()
         sch = self._schemas.get(topic.type)
         if sch is None:
@@ -161,6 +164,10 @@ class McapFile:
 
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one message (raw CDR bytes) to the open chunk."""
+        # Checked inline, so that no error text is formatted per message.
+        if self._stream is None or channel_id not in self._counts:
+            self._open_stream(f"write to channel {channel_id}")
+            raise BagError(f"{self.path}: no channel {channel_id}; add its topic first")
         if not self._index:
             self._chunk_start = self._chunk_end = log_time_ns
         seq = self._sequence.get(channel_id, 0) + 1
@@ -245,7 +252,6 @@ class McapFile:
                 stream.close()
 
     def _finish(self) -> None:
-        assert self._stream is not None
         self.flush()
         builder = RecordBuilder()
         DataEnd(data_section_crc=0).write(builder)
@@ -253,7 +259,7 @@ class McapFile:
         summary_start = self._tell()
         groups: list[SummaryOffset] = []
 
-        def group(opcode: int, records: list) -> None:
+        def group(opcode: int, records: Sequence[McapRecord]) -> None:
             begin = builder.count
             for record in records:
                 record.write(builder)
@@ -293,9 +299,13 @@ class McapFile:
             schema_count=len(self._schemas),
         )
 
+    def _open_stream(self, doing: str) -> BinaryIO:
+        if self._stream is None:
+            raise BagError(f"{self.path} is not open: cannot {doing}")
+        return self._stream
+
     def _tell(self) -> int:
-        assert self._stream is not None, f"{self.path} is not open"
-        return self._stream.tell()
+        return self._open_stream("write").tell()
 
     def _write(self, data: bytes) -> None:
         """Write and hand to the OS; a write error (ENOSPC, EIO, ...) becomes a BagError.
@@ -305,10 +315,10 @@ class McapFile:
         """
         if self._failed is not None:
             raise BagError(str(self._failed))
-        assert self._stream is not None, f"{self.path} is not open"
+        stream = self._open_stream("write")
         try:
-            self._stream.write(data)
-            self._stream.flush()
+            stream.write(data)
+            stream.flush()
         except OSError as exc:
             self._failed = BagError(f"cannot write {self.path}: {exc.strerror or exc}")
             raise self._failed from None
@@ -383,22 +393,37 @@ class BagWriter:
         return self.bytes_closed + (self._file.size_bytes if self._file else 0)
 
     def add_topic(self, topic: Topic) -> None:
-        """Register a topic; its messages can then be written. Re-adding one is a no-op."""
+        """Register a topic; its messages can then be written. Re-adding one is a no-op.
+
+        Raises:
+            BagError: The bag is not open, or the topic's type is not installed.
+        """
+        file = self._open_file(f"add topic {topic.name}")
         if topic.name in self._topics:
             return
         definition = schema.message_definition(topic.type)
         self._topics[topic.name] = topic
-        assert self._file is not None, f"{self.path} is not open"
-        self._channel[topic.name] = self._file.add_topic(topic, definition)
+        self._channel[topic.name] = file.add_topic(topic, definition)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        """Write one message of an added topic."""
+        """Write one message of an added topic.
+
+        Raises:
+            BagError: The bag is not open, the topic was not added, or the write failed.
+        """
         file = self._file
-        assert file is not None, f"{self.path} is not open"
+        if file is None or topic not in self._channel:  # inline, as in McapFile.write
+            self._open_file(f"write {topic}")
+            raise BagError(f"{self.path}: cannot write {topic}: no such topic added")
         if self._files[-1].message_count and self._split_due(file, log_time_ns):
             file = self._next_file()
         file.write(self._channel[topic], data, log_time_ns, publish_time_ns)
         self._files[-1].add(topic, log_time_ns)
+
+    def _open_file(self, doing: str) -> McapFile:
+        if self._file is None:
+            raise BagError(f"{self.path} is not open: cannot {doing}")
+        return self._file
 
     def _split_due(self, file: McapFile, log_time_ns: int) -> bool:
         if self._max_size and file.size_bytes >= self._max_size:
