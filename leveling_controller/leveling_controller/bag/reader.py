@@ -32,7 +32,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, ChunkIndex
 
 from . import schema
-from .errors import BagError
+from .errors import BagError, OpenClose
 from .metadata import FILE_NAME
 from .scan import (
     OP_DATA_END,
@@ -249,7 +249,7 @@ def _clusters(chunks: list[ChunkIndex]) -> Iterator[list[ChunkIndex]]:
         yield sorted(group, key=lambda c: c.chunk_start_offset)
 
 
-class BagReader:
+class BagReader(OpenClose):
     """Reads a bag directory (metadata.yaml and .mcap files) or a single .mcap file.
 
     Every chunk read is CRC-checked; a chunk that fails is never delivered. By default it
@@ -272,13 +272,6 @@ class BagReader:
         self.compression: set[str] = set()
         self.chunk_count = 0
         self._spans: list[tuple[int, int]] = []
-
-    def __enter__(self) -> BagReader:
-        self.open()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def open(self) -> None:
         """Open every file of the bag and read its summary.

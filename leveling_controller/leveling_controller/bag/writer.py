@@ -37,7 +37,7 @@ from mcap.records import (
 )
 
 from . import schema
-from .errors import BagError
+from .errors import BagError, OpenClose
 from .metadata import FileSummary, write_metadata
 from .topic import Topic
 
@@ -324,7 +324,7 @@ class McapFile:
             raise self._failed from None
 
 
-class BagWriter:
+class BagWriter(OpenClose):
     """A rosbag2 directory: ``DIR/DIR_0.mcap`` (split into ``DIR_1.mcap``, ...) and metadata.yaml.
 
     Args:
@@ -355,13 +355,6 @@ class BagWriter:
         self._files: list[FileSummary] = []
         self._file: McapFile | None = None
         self.bytes_closed = 0
-
-    def __enter__(self) -> BagWriter:
-        self.open()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def open(self) -> None:
         """Create the directory and its first file.
