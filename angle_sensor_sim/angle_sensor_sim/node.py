@@ -27,6 +27,7 @@ from angle_sensor_sim.model import (
     MIN_RESOLUTION_DEG,
     Inclinometer,
     InclinometerParams,
+    SensorErrors,
 )
 from leveling_common import interface as wire
 from leveling_common import params as ros
@@ -59,6 +60,17 @@ SPECS = {
     ),
 }
 
+# Errors of the installation beyond the datasheet (SensorErrors), off by default.
+ERROR_SPECS = {
+    "drift_deg_per_sqrt_s": ros.Param(
+        "bias instability: random walk of each axis's bias, deg/sqrt(s) (0: none)", (0.0, 1.0)
+    ),
+    "misalignment_deg": ros.Param(
+        "[about x, y, z] rotation of the sensor frame on its mount, deg, each within +-10",
+        (-10.0, 10.0),
+    ),
+}
+
 
 @dataclass(frozen=True)
 class SensorNodeConfig:
@@ -75,8 +87,9 @@ class AngleSensorSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(wire.SENSOR_NODE, **kwargs)
         ros.declare(self, InclinometerParams, SPECS)
+        ros.declare(self, SensorErrors, ERROR_SPECS)
         ros.declare(self, SensorNodeConfig)
-        self._model = Inclinometer(self._params(), self._seed())
+        self._model = self._build()
         self._published = 0
         self._failed = 0  # samples the model could not process (dropped)
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.SENSOR_STATUS)
@@ -144,19 +157,24 @@ class AngleSensorSimNode(Node):
     def _params(self, changes: dict[str, Any] | None = None) -> InclinometerParams:
         return ros.read(self, InclinometerParams, changes)
 
+    def _build(self) -> Inclinometer:
+        return Inclinometer(self._params(), self._seed(), ros.read(self, SensorErrors))
+
     def _seed(self) -> int:
         return int(self.get_parameter("seed").value)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
-            self._params({p.name: p.value for p in params})
+            changes = {p.name: p.value for p in params}
+            self._params(changes)
+            ros.read(self, SensorErrors, changes)
         except (TypeError, ValueError) as e:
             return SetParametersResult(successful=False, reason=str(e))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         del params  # any change rebuilds the model: filter and sample clock restart
-        self._model = Inclinometer(self._params(), self._seed())
+        self._model = self._build()
         self.get_logger().info(f"inclinometer parameters: {self._model.params}")
 
 

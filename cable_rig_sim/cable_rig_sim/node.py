@@ -78,7 +78,7 @@ class CableRigSimNode(Node):
         self.config: RigNodeConfig = ros.read(self, RigNodeConfig)
         self._dt_s = 1.0 / self.config.imu_rate_hz
         self._lock = threading.RLock()  # the rig: stepped, commanded and replaced under it
-        self._rig = CableRig(ros_params.to_rig_params(self._values()), self.config.seed)
+        self._rig = self._build(ros_params.to_rig_params(self._values()), self.config.seed)
         self._catch_up: list[tuple[float, np.ndarray]] | None = None  # steps during a rebuild
         self._clock_offset_s = 0.0  # keeps /clock monotonic across rig/reset
         self._pending_reset: set[str] = set()
@@ -272,7 +272,7 @@ class CableRigSimNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         del request
         try:
-            new = CableRig(ros_params.to_rig_params(self._values()), self._seed())
+            new = self._build(ros_params.to_rig_params(self._values()), self._seed())
         except _BUILD_ERRORS as e:  # validated on set by the same build, so hardly ever
             with self._lock:
                 self._clock_offset_s += self._rig.time_s
@@ -299,6 +299,11 @@ class CableRigSimNode(Node):
 
     def _seed(self) -> int:
         return int(self.get_parameter("seed").value)
+
+    def _build(self, params: RigParams, seed: int) -> CableRig:
+        """A rig of these parameters with the node's lead-screw play."""
+        backlash_mm = float(self.get_parameter("unit_backlash_mm").value)
+        return CableRig(params, seed, unit_backlash_mm=backlash_mm)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Accept rig values only if the rig a reset builds, and a payload change, build."""
@@ -336,7 +341,7 @@ class CableRigSimNode(Node):
         if names & set(PAYLOAD_FIELDS):
             self._change_payload(names)
         self._pending_reset |= (names & RIG_NAMES) - set(PAYLOAD_FIELDS)
-        self._pending_reset |= names & {"seed"}
+        self._pending_reset |= names & {"seed", "unit_backlash_mm"}
         if "real_time_factor" in names and self._timer is not None:
             self.destroy_timer(self._timer)
             self._start_timer()

@@ -64,6 +64,10 @@ class RigNodeConfig:
         default=JOINT_NAMES,
         metadata=param("names of the two units in rig/joint_states: [x, y]", None, True),
     )
+    unit_backlash_mm: float = field(
+        default=0.0,
+        metadata=param("lead-screw play of each unit, mm (0: none)" + _AT_RESET, (0.0, 10.0)),
+    )
     command_owner_timeout_s: float = field(
         default=1.0,
         metadata=param(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Any
 
@@ -76,3 +77,18 @@ def test_a_sample_the_model_fails_on_is_dropped_and_counted(
     status = next(s for s in sensor.diag[-1].status if s.name == STATUS_NAME)
     assert "1 IMU samples dropped" in status.message
     assert {kv.key: kv.value for kv in status.values}["failed_samples"] == "1"
+
+
+def test_a_misaligned_mount_reads_a_level_payload_as_tilted(sensor: Sensor) -> None:
+    # SensorErrors as ROS parameters: rotated about x by 0.5 deg, a level payload reads
+    # theta_x = asin(z . R e_x), which is 0.5 deg scaled by the diagonal's direction.
+    ok = sensor.node.set_parameters([Parameter("misalignment_deg", value=[0.5, 0.0, 0.0])])
+    assert ok[0].successful and sensor.node.model.errors.misalignment_deg == (0.5, 0.0, 0.0)
+    bad = sensor.node.set_parameters([Parameter("misalignment_deg", value=[11.0, 0.0, 0.0])])
+    assert not bad[0].successful
+    for sec in range(10, 16):
+        sensor.publish(sec)
+    sensor.spin_until(lambda: len(sensor.got) >= 1)
+    reading_deg = [math.degrees(sensor.got[-1].vector.x), math.degrees(sensor.got[-1].vector.y)]
+    assert max(abs(v) for v in reading_deg) > 0.1  # level, yet the mount reads a tilt
+    assert sensor.node.describe_parameter("drift_deg_per_sqrt_s").floating_point_range

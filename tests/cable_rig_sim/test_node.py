@@ -166,7 +166,8 @@ def test_payload_parameters_change_the_rig_at_run_time(h: Harness) -> None:
 def test_other_parameters_apply_at_reset_and_clock_stays_monotonic(h: Harness) -> None:
     rig = h.rig
     assert rig.set_parameters([Parameter("unit_speed_limit_mps", value=0.02)])[0].successful
-    assert rig.rig.params.unit_speed_limit_mps == 0.01
+    assert rig.set_parameters([Parameter("unit_backlash_mm", value=0.5)])[0].successful
+    assert rig.rig.params.unit_speed_limit_mps == 0.01 and rig.rig.unit_backlash_mm == 0.0
     h.advance(50)
     assert "/rig/reset" in h.last_rig_status().message
     client = h.probe.create_client(Trigger, "/rig/reset")
@@ -174,6 +175,7 @@ def test_other_parameters_apply_at_reset_and_clock_stays_monotonic(h: Harness) -
     future = client.call_async(Trigger.Request())
     h.spin_until(future.done)
     assert future.result().success and "unit_speed_limit_mps" in future.result().message
+    assert "unit_backlash_mm" in future.result().message and rig.rig.unit_backlash_mm == 0.5
     assert rig.rig.params.unit_speed_limit_mps == 0.02 and rig.rig.time_s == 0.0
     h.advance(10)
     stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in h.got["clock"]]
