@@ -66,4 +66,5 @@ def backlash(slider_m: np.ndarray, motor_m: np.ndarray, play_m: np.ndarray) -> n
     the slider (and the payload) moves.
     """
     half = 0.5 * play_m
-    return np.minimum(np.maximum(slider_m, motor_m - half), motor_m + half)
+    slider: np.ndarray = np.minimum(np.maximum(slider_m, motor_m - half), motor_m + half)
+    return slider

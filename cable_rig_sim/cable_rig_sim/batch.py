@@ -35,6 +35,8 @@ _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
 _LEVI_CIVITA = np.zeros((3, 3, 3))  # (u x v)_i = eps_ijk u_j v_k
 _LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
 _LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+# (a, b) of the rotation vectors and their _rotation_coefficients.
+_Coefficients = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 _WIND_BLOCK = 256  # gust draws are made per row in blocks, consumed one physics step at a time
 
 
@@ -136,7 +138,7 @@ class RigBatch:
         The caller validates (finite values); beyond-stroke targets are clamped.
         """
         sel = slice(None) if rows is None else rows
-        accepted = np.clip(target_m, -self._stroke[sel], self._stroke[sel])
+        accepted: np.ndarray = np.clip(target_m, -self._stroke[sel], self._stroke[sel])
         self.target[sel] = accepted
         return accepted
 
@@ -219,7 +221,9 @@ class RigBatch:
         return self._cached("rot", lambda: rotation_matrices(*self._coefficients))
 
     @property
-    def _coefficients(self) -> tuple[np.ndarray, ...]:
+    def _coefficients(self) -> _Coefficients:
+        # The one entry of the output cache that is a tuple, not an array: it is reset with
+        # the others, which a separate attribute would have to repeat at every reset.
         if "coef" not in self._cache:
             a, b = self.x[:, 2], self.x[:, 3]
             self._cache["coef"] = (a, b, *_rotation_coefficients(a, b))  # type: ignore[assignment]
@@ -238,7 +242,8 @@ class RigBatch:
 
     def tilt_of(self, up: np.ndarray) -> np.ndarray:
         """[theta_x, theta_y] (N, 2) of world-up vectors (N, 3) in the body frames."""
-        return np.arcsin(np.einsum("nki,ni->nk", self._diagonals, up))
+        tilt: np.ndarray = np.arcsin(np.einsum("nki,ni->nk", self._diagonals, up))
+        return tilt
 
     @property
     def orientation_xyzw(self) -> np.ndarray:
@@ -259,7 +264,9 @@ class RigBatch:
         """Second derivatives (N, 4) of q = [s_x, s_y, r_x, r_y]."""
 
         def make() -> np.ndarray:
-            acc = np.einsum("nij,nj->ni", self._accel, np.concatenate([self.x, self.w], axis=1))
+            acc: np.ndarray = np.einsum(
+                "nij,nj->ni", self._accel, np.concatenate([self.x, self.w], axis=1)
+            )
             if len(self._windy):
                 acc += (self._accel_f @ self.force_n[:, :, None])[..., 0]
             return acc
@@ -284,7 +291,10 @@ class RigBatch:
         m = self._mount_from_cog
         w = self.angular_velocity_rad_s
         spin = w * np.einsum("ni,ni->n", w, m)[:, None] - m * np.einsum("ni,ni->n", w, w)[:, None]
-        return body[:, 0] + np.einsum("ijk,nj,nk->ni", _LEVI_CIVITA, body[:, 1], m) + spin
+        force: np.ndarray = (
+            body[:, 0] + np.einsum("ijk,nj,nk->ni", _LEVI_CIVITA, body[:, 1], m) + spin
+        )
+        return force
 
     @property
     def mechanical_energy_j(self) -> np.ndarray:
@@ -294,7 +304,8 @@ class RigBatch:
         m = self.model
         kin = np.einsum("ni,nij,nj->n", qd, m.mass_matrix, qd)
         pot = np.einsum("ni,nij,nj->n", q, m.stiffness, q)
-        return 0.5 * (kin + pot)
+        energy: np.ndarray = 0.5 * (kin + pot)
+        return energy
 
     # ----------------------------------------------------------------- payload change
     def hook_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -315,7 +326,8 @@ class RigBatch:
             moving = np.where(pushed | (self._play == 0.0), self.v, 0.0)
         ahead = self.slider + moving * eps
         hook = solve_bridle(self.bridle, ahead, self._hook).hook_m
-        return (self._rest_rotation(ahead, hook) - self.w) / eps
+        rate: np.ndarray = (self._rest_rotation(ahead, hook) - self.w) / eps
+        return rate
 
     def adopt(self, old: RigBatch) -> None:
         """Carry on from ``old`` (same rows, a new payload): units, time, streams, motion.
@@ -342,7 +354,9 @@ class RigBatch:
         self._cache = {}
 
 
-def _rotation_coefficients(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+def _rotation_coefficients(
+    a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sin(t)/t, (1-cos t)/t^2, (t-sin t)/t^3 for rotation vectors (a, b, 0), t = |.|."""
     t2 = a * a + b * b
     small = t2 < 1e-8  # series: the closed forms lose all digits near 0

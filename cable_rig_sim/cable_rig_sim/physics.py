@@ -10,9 +10,11 @@ Lockstep use (the experiment runner and the node do exactly this)::
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 
@@ -23,7 +25,14 @@ from cable_rig_sim.statics import solve_statics
 
 __all__ = ["CableRig", "RigParams"]
 
-_KEEP = object()  # set_payload: "leave initial_tilt_deg as it is"
+
+class _Keep(enum.Enum):
+    """set_payload's default for initial_tilt_deg: "leave it as it is"."""
+
+    KEEP = enum.auto()
+
+
+_KEEP = _Keep.KEEP
 
 
 class CableRig:
@@ -50,7 +59,8 @@ class CableRig:
     @property
     def mode_frequencies_hz(self) -> np.ndarray:
         """Undamped frequencies of the 4 modes, ascending (2 sway, 2 rocking)."""
-        return self.model.mode_frequencies_hz.copy()
+        hz: np.ndarray = self.model.mode_frequencies_hz.copy()
+        return hz
 
     @property
     def time_s(self) -> float:
@@ -72,7 +82,8 @@ class CableRig:
             raise ValueError(f"expected 2 targets [unit_x, unit_y] in m, got shape {target.shape}")
         if not np.all(np.isfinite(target)):
             raise ValueError(f"targets must be finite, got {target.tolist()}")
-        return self._batch.command(target[None])[0]
+        accepted: np.ndarray = self._batch.command(target[None])[0]
+        return accepted
 
     def kick(
         self,
@@ -91,7 +102,7 @@ class CableRig:
         payload_mass_kg: float | None = None,
         cog_offset_m: Sequence[float] | None = None,
         added_weights: Sequence[Sequence[float]] | None = None,
-        initial_tilt_deg: object = _KEEP,
+        initial_tilt_deg: Sequence[float] | _Keep | None = _KEEP,
     ) -> None:
         """Change the payload while running; the motion continues from the current state.
 
@@ -121,7 +132,7 @@ class CableRig:
         payload_mass_kg: float | None = None,
         cog_offset_m: Sequence[float] | None = None,
         added_weights: Sequence[Sequence[float]] | None = None,
-        initial_tilt_deg: object = _KEEP,
+        initial_tilt_deg: Sequence[float] | _Keep | None = _KEEP,
     ) -> RigParams:
         """The parameters ``set_payload`` with these arguments switches to (nothing changes).
 
@@ -131,22 +142,28 @@ class CableRig:
         Raises:
             ValueError: from RigParams validation, naming the field.
         """
-        changes: dict[str, object] = {}
+        p = self.params
+        tilt_deg: tuple[float, ...] | None = None
+        cog_m: tuple[float, ...] = p.cog_offset_m
         if initial_tilt_deg is _KEEP:
             # Freeze the resolved CoG: the payload itself does not move when weights change.
-            changes["initial_tilt_deg"] = None
-            changes["cog_offset_m"] = self.cog_offset_m
-        else:
-            changes["initial_tilt_deg"] = (
-                None if initial_tilt_deg is None else tuple(float(t) for t in initial_tilt_deg)  # type: ignore[attr-defined]
-            )
-        if payload_mass_kg is not None:
-            changes["payload_mass_kg"] = float(payload_mass_kg)
+            cog_m = self.cog_offset_m
+        elif initial_tilt_deg is not None:
+            tilt_deg = tuple(float(t) for t in initial_tilt_deg)
         if cog_offset_m is not None:
-            changes["cog_offset_m"] = tuple(float(c) for c in cog_offset_m)
+            cog_m = tuple(float(c) for c in cog_offset_m)
+        mass_kg = p.payload_mass_kg if payload_mass_kg is None else float(payload_mass_kg)
+        weights: tuple[tuple[float, ...], ...] = p.added_weights
         if added_weights is not None:
-            changes["added_weights"] = tuple(tuple(float(v) for v in w) for w in added_weights)
-        return replace(self.params, **changes)  # validates
+            weights = tuple(tuple(float(v) for v in w) for w in added_weights)
+        # The casts only state the tuples' lengths, which RigParams checks (naming the field).
+        return replace(  # validates
+            p,
+            initial_tilt_deg=cast("tuple[float, float] | None", tilt_deg),
+            cog_offset_m=cast("tuple[float, float, float]", cog_m),
+            added_weights=cast("tuple[Weight, ...]", weights),
+            payload_mass_kg=mass_kg,
+        )
 
     # ----------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
@@ -159,57 +176,68 @@ class CableRig:
     @property
     def unit_pos_m(self) -> np.ndarray:
         """Positions [unit_x, unit_y] in m (the motors' encoders, as the joint states)."""
-        return self._batch.u[0].copy()
+        row: np.ndarray = self._batch.u[0]
+        return row.copy()
 
     @property
     def slider_pos_m(self) -> np.ndarray:
         """Where the sliders are [unit_x, unit_y] in m: the motors' positions less the play."""
-        return self._batch.slider[0].copy()
+        row: np.ndarray = self._batch.slider[0]
+        return row.copy()
 
     @property
     def unit_vel_m_s(self) -> np.ndarray:
         """Velocities [unit_x, unit_y] in m/s."""
-        return self._batch.v[0].copy()
+        row: np.ndarray = self._batch.v[0]
+        return row.copy()
 
     @property
     def target_pos_m(self) -> np.ndarray:
         """Accepted targets [unit_x, unit_y] in m."""
-        return self._batch.target[0].copy()
+        row: np.ndarray = self._batch.target[0]
+        return row.copy()
 
     @property
     def rotation_matrix(self) -> np.ndarray:
         """Body -> world rotation (3, 3)."""
-        return self._batch.rotation_matrix[0]
+        row: np.ndarray = self._batch.rotation_matrix[0]
+        return row
 
     @property
     def true_tilt_rad(self) -> np.ndarray:
         """Ground truth [theta_x, theta_y] in rad: asin of each diagonal's rise."""
-        return self._batch.true_tilt_rad[0].copy()
+        row: np.ndarray = self._batch.true_tilt_rad[0]
+        return row.copy()
 
     @property
     def rest_tilt_rad(self) -> np.ndarray:
         """Tilt [theta_x, theta_y] the body settles to at the current unit positions."""
-        return self._batch.rest_tilt_rad[0]
+        row: np.ndarray = self._batch.rest_tilt_rad[0]
+        return row
 
     @property
     def orientation_xyzw(self) -> np.ndarray:
         """Body -> world orientation quaternion [x, y, z, w] (yaw held at 0)."""
-        return self._batch.orientation_xyzw[0]
+        row: np.ndarray = self._batch.orientation_xyzw[0]
+        return row
 
     @property
     def angular_velocity_rad_s(self) -> np.ndarray:
         """Angular velocity in the body frame (3,), via the rotation vector's right Jacobian."""
-        return self._batch.angular_velocity_rad_s[0]
+        row: np.ndarray = self._batch.angular_velocity_rad_s[0]
+        return row
 
     @property
     def acceleration_q(self) -> np.ndarray:
         """Second derivatives of q = [s_x, s_y, r_x, r_y]."""
-        return self._batch.acceleration_q[0]
+        row: np.ndarray = self._batch.acceleration_q[0]
+        return row
 
     @property
     def specific_force_m_s2(self) -> np.ndarray:
         """Specific force a - g at the inclinometer mount (top-surface centre), body frame."""
-        return self._batch.specific_force_m_s2[0].copy()
+        row: np.ndarray = self._batch.specific_force_m_s2[0]
+        return row.copy()
 
     @property
     def mechanical_energy_j(self) -> float:
@@ -220,7 +248,8 @@ class CableRig:
     def leg_tensions_n(self) -> np.ndarray:
         """Static leg tensions [A, B, C, D] in N at the current slider positions (0 = slack)."""
         pose = solve_statics(self.params, self.slider_pos_m, self.cog_offset_m)
-        return pose.leg_tension_n[0]
+        tension_n: np.ndarray = pose.leg_tension_n[0]
+        return tension_n
 
     @property
     def added_weights(self) -> tuple[Weight, ...]:

@@ -80,7 +80,8 @@ def combined_cog_m(
 ) -> np.ndarray:
     """Centre of gravity (N, 3) of everything the bridle carries."""
     m, r = point_masses(p, cog_offset_m, unit_pos_m)
-    return np.einsum("k,nkj->nj", m, r) / m.sum()
+    cog: np.ndarray = np.einsum("k,nkj->nj", m, r) / m.sum()
+    return cog
 
 
 @dataclass(frozen=True)
@@ -124,14 +125,16 @@ class Bridle:
 
     def lengths_m(self, u: np.ndarray) -> np.ndarray:
         """Unstretched leg lengths (N, 4): l_A = L0 - u_x, l_B = L0 - u_y, l_C, l_D = L0 + u."""
-        return self.rest_length_m[:, None] + u @ _LEG_SIGNS
+        lengths: np.ndarray = self.rest_length_m[:, None] + u @ _LEG_SIGNS
+        return lengths
 
     def cog_m(self, u: np.ndarray) -> np.ndarray:
         """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
         if not self.slider_share.any():  # massless sliders: G does not move
             return self.cog_at_zero_m
         shift = u[:, :1] * self.e1 + u[:, 1:2] * self.e2
-        return self.cog_at_zero_m - self.slider_share[:, None] * shift
+        cog: np.ndarray = self.cog_at_zero_m - self.slider_share[:, None] * shift
+        return cog
 
 
 def _gradient_hessian(
@@ -200,7 +203,8 @@ def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> Stat
     def energy(h: np.ndarray) -> np.ndarray:
         r = np.linalg.norm(h[:, None, :] - b.corners_m, axis=2)
         stretch = np.maximum(r - lengths, 0.0)
-        return 0.5 * k * np.sum(stretch**2, axis=1) - w * np.linalg.norm(h - g, axis=1)
+        e: np.ndarray = 0.5 * k * np.sum(stretch**2, axis=1) - w * np.linalg.norm(h - g, axis=1)
+        return e
 
     h = _initial_guess(b, u) if h0 is None else np.array(h0, float)
     for _ in range(60):
@@ -249,7 +253,7 @@ def track_bridle(
     # such rows on until their active set holds, and where plain Newton keeps switching
     # (it can cycle between the two sides) let the damped solver finish the row.
     switched = taut != _taut(sub, new, lengths)
-    kink = np.flatnonzero(np.any(switched, axis=1)) if switched.any() else ()
+    kink = np.flatnonzero(np.any(switched, axis=1)) if switched.any() else _NO_ROWS
     for _ in range(KINK_ITERATIONS):
         if not len(kink):
             break
@@ -304,13 +308,16 @@ def solve_symmetric3(m: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _taut(b: Bridle, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """Which legs (N, 4) are stretched at hook positions h (as _gradient_hessian decides)."""
     diff = h[:, None, :] - b.corners_m
-    return np.sqrt(np.einsum("nij,nij->ni", diff, diff)) - lengths > 0.0
+    taut: np.ndarray = np.sqrt(np.einsum("nij,nij->ni", diff, diff)) - lengths > 0.0
+    return taut
 
 
 # A row that crossed a kink iterates until its active set holds and its step is below
 # KINK_TOL_M (then it is converged to ~1e-18 m), at most KINK_ITERATIONS times.
 KINK_ITERATIONS = 6
 KINK_TOL_M = 1e-9
+_NO_ROWS = np.empty(0, dtype=np.intp)  # no row crossed a kink (shared, never written)
+_NO_ROWS.flags.writeable = False
 # A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
 SETTLED_STEP_M = 1e-12
 
@@ -368,7 +375,7 @@ def resolve_cog_offsets(params: Sequence[RigParams]) -> np.ndarray:
     if not todo.any():
         return cogs
     rows = np.flatnonzero(todo)
-    sub = [params[i] for i in rows]
+    sub = [params[i] for i in rows.tolist()]
     target = np.radians(np.array([p.initial_tilt_deg for p in sub], float))
     gz = cogs[rows, 2]
     bridle = Bridle.of(sub, cogs[rows])
