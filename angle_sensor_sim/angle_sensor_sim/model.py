@@ -196,7 +196,8 @@ class InclinometerBatch:
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] (N, 2) from specific forces (N, 3)."""
         sines = np.einsum("nki,ni->nk", self._axes, specific_force_m_s2) * self._inv_g
-        return np.degrees(np.arcsin(np.minimum(np.maximum(sines, -1.0), 1.0)))
+        theta_deg: np.ndarray = np.degrees(np.arcsin(np.minimum(np.maximum(sines, -1.0), 1.0)))
+        return theta_deg
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Feed one accelerometer sample per row; returns (N, 2) deg, NaN where none is due.
@@ -306,7 +307,8 @@ class Inclinometer:
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] from specific force: asin(s_k . f / g)."""
         f = np.asarray(specific_force_m_s2, dtype=float).reshape(1, 3)
-        return self._batch.raw_angles_deg(f)[0]
+        theta_deg: np.ndarray = self._batch.raw_angles_deg(f)[0]
+        return theta_deg
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray | None:
         """Feed one accelerometer sample; returns [theta_x, theta_y] in deg when one is due.

@@ -160,7 +160,8 @@ class MovingAverage:
         return bool(self._samples) and t_s - self._start_s >= self.warmup_s - 1e-9
 
     def mean(self) -> np.ndarray:
-        return np.mean([theta for _, theta in self._samples], axis=0)
+        theta_deg: np.ndarray = np.mean([theta for _, theta in self._samples], axis=0)
+        return theta_deg
 
 
 class Reason(IntEnum):
@@ -215,6 +216,16 @@ class PolicyBatch:
     """
 
     _SLOTS = 16  # samples each moving average holds before it grows
+    # One (N,) array per PolicyConfig field, set by reconfigure.
+    _step_fraction: np.ndarray
+    _filter_window_s: np.ndarray
+    _warmup_s: np.ndarray
+    _level_enter_deg: np.ndarray
+    _level_exit_deg: np.ndarray
+    _fault_limit_deg: np.ndarray
+    _spike_limit_deg: np.ndarray
+    _sample_timeout_s: np.ndarray
+    _unit_stroke_m: np.ndarray
 
     def __init__(
         self,
@@ -291,7 +302,8 @@ class PolicyBatch:
         """The averages (N, 2) of the samples within each row's window of its newest one."""
         inside = self._times > (self._newest_s - self._filter_window_s)[:, None] + 1e-9
         total = np.sum(np.where(inside[..., None], self._values, 0.0), axis=1)
-        return total / np.maximum(np.sum(inside, axis=1), 1)[:, None]
+        mean_deg: np.ndarray = total / np.maximum(np.sum(inside, axis=1), 1)[:, None]
+        return mean_deg
 
     # ----------------------------------------------------------------- inputs
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
@@ -309,7 +321,7 @@ class PolicyBatch:
         if trip.any():
             self.spike_deg = np.where(trip[:, None], theta_deg, self.spike_deg)
             self._trip(trip, Reason.SPIKE_FAULT)
-        use = open_ & ~spike
+        use: np.ndarray = open_ & ~spike
         if use.any():
             self._add(use, t_s, theta_deg)
             self.last_sample_s = np.where(use, t_s, self.last_sample_s)
@@ -441,7 +453,8 @@ class PolicyBatch:
 
     def _clip(self, target_m: np.ndarray) -> np.ndarray:
         stroke = self._unit_stroke_m[:, None]
-        return np.minimum(np.maximum(target_m, -stroke), stroke)
+        clipped: np.ndarray = np.minimum(np.maximum(target_m, -stroke), stroke)
+        return clipped
 
 
 class LevelingPolicy:
@@ -528,7 +541,7 @@ class LevelingPolicy:
         pos = _positions(unit_pos_m)
         ok = pos is not None
         b = self._batch
-        d = b.step(t_s, (pos if ok else np.zeros(2)).reshape(1, 2), np.array([ok]))
+        d = b.step(t_s, (np.zeros(2) if pos is None else pos).reshape(1, 2), np.array([ok]))
         theta = None if math.isnan(d.theta_filtered_deg[0, 0]) else d.theta_filtered_deg[0]
         u_mm = None if math.isnan(d.u_mm[0, 0]) else d.u_mm[0]
         if d.reason_set[0]:
@@ -550,6 +563,8 @@ class LevelingPolicy:
         cfg = self.config
         if why is Reason.STALE:
             return f"no fresh angle sample for {t_s - self._last_s:.2f} s"
+        # The ignores below: these reasons are set only in a step that filtered the tilt
+        # (and, for LEVELING, evaluated the network), so theta and u_mm are not None there.
         if why is Reason.TILT_FAULT:
             return (
                 f"tilt {_fmt(theta)} deg outside +-{cfg.fault_limit_deg:g} deg"  # type: ignore[arg-type]

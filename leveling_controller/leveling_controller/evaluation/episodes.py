@@ -20,6 +20,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache
+from typing import TYPE_CHECKING, TypeVar, cast
 
 import numpy as np
 
@@ -29,7 +30,12 @@ from cable_rig_sim.physics import RigParams
 from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode
 from leveling_controller.policy import InverseModel, PolicyBatch, load_inverse_model
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 __all__ = ["NETWORKS", "BatchResult", "EpisodeSpec", "simulate"]
+
+_Params = TypeVar("_Params", bound="DataclassInstance")
 
 NETWORKS = ("t2fnn", "t1fnn")
 SETTLE_TOL_DEG = 0.2  # the paper's levelling requirement
@@ -75,13 +81,26 @@ class EpisodeSpec:
         )
         sensor = InclinometerParams(noise_std_deg=self.noise_std_deg, bias_deg=self.bias_deg)
         return EpisodeConfig(
-            rig=replace(rig, **dict(self.rig)),
-            sensor=replace(sensor, **dict(self.sensor)),
+            rig=_with_fields(rig, self.rig),
+            sensor=_with_fields(sensor, self.sensor),
             duration_s=self.duration_s,
             seed=self.seed,
             unit_backlash_mm=self.unit_backlash_mm,
-            sensor_errors=SensorErrors(self.drift_deg_per_sqrt_s, tuple(self.misalignment_deg)),
+            sensor_errors=SensorErrors(
+                self.drift_deg_per_sqrt_s,
+                # tuple() takes a list too; the cast states the length, which SensorErrors checks.
+                cast("tuple[float, float, float]", tuple(self.misalignment_deg)),
+            ),
         )
+
+
+def _with_fields(params: _Params, changes: tuple[tuple[str, object], ...]) -> _Params:
+    """``params`` with the fields named in ``changes`` replaced.
+
+    The names are data (a study's ``rig:``/``sensor:`` factors), so no static type can
+    check their values: the dataclass's own validation does, naming the field.
+    """
+    return replace(params, **dict(changes))
 
 
 @cache
