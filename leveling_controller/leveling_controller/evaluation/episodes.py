@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import Field, dataclass, field, replace
 from functools import cache
-from typing import TYPE_CHECKING, TypeVar, cast
+from typing import ClassVar, Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -30,12 +30,14 @@ from cable_rig_sim.physics import RigParams
 from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode
 from leveling_controller.policy import InverseModel, PolicyBatch, load_inverse_model
 
-if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
-
 __all__ = ["NETWORKS", "BatchResult", "EpisodeSpec", "simulate"]
 
-_Params = TypeVar("_Params", bound="DataclassInstance")
+
+class _Dataclass(Protocol):
+    __dataclass_fields__: ClassVar[dict[str, Field[object]]]
+
+
+_Params = TypeVar("_Params", bound=_Dataclass)
 
 NETWORKS = ("t2fnn", "t1fnn")
 SETTLE_TOL_DEG = 0.2  # the paper's levelling requirement
