@@ -65,6 +65,7 @@ def build_body_models(
     inertia = np.zeros((n, 2, 2))
     for i, p in enumerate(params):
         cog = tuple(float(c) for c in cog_offsets_m[i])
+        # The ignore: a tuple of a (3,) row's floats has 3, which mypy cannot count.
         masses, pos = point_masses(p, cog, np.zeros(2))  # type: ignore[arg-type]
         x, y, z = (pos[0] - g_m[i]).T  # about the combined CoG
         rx, ry = p.payload_gyration_radius_m

@@ -51,6 +51,7 @@ class CableRig:
     def _configure(self, params: RigParams) -> None:
         self._batch = RigBatch([params], [self._seed], unit_backlash_mm=[self.unit_backlash_mm])
         self.params = params
+        # The ignore: a tuple of a (3,) row's floats has 3, which mypy cannot count.
         self.cog_offset_m: tuple[float, float, float] = tuple(
             float(c) for c in self._batch.cog_offsets_m[0]
         )  # type: ignore[assignment]

@@ -356,6 +356,7 @@ def resolve_cog_offset(p: RigParams) -> tuple[float, float, float]:
     Raises:
         StaticsError: no CoG offset gives the tilt, or a statics solve does not converge.
     """
+    # The ignore: a tuple of a (3,) row's floats has 3, which mypy cannot count.
     return tuple(float(c) for c in resolve_cog_offsets([p])[0])  # type: ignore[return-value]
 
 
