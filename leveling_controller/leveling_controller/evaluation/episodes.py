@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import Field, dataclass, field, replace
 from functools import cache
+from typing import ClassVar, Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -30,6 +31,13 @@ from leveling_controller.evaluation.lockstep import EpisodeConfig, run_episode
 from leveling_controller.policy import InverseModel, PolicyBatch, load_inverse_model
 
 __all__ = ["NETWORKS", "BatchResult", "EpisodeSpec", "simulate"]
+
+
+class _Dataclass(Protocol):
+    __dataclass_fields__: ClassVar[dict[str, Field[object]]]
+
+
+_Params = TypeVar("_Params", bound=_Dataclass)
 
 NETWORKS = ("t2fnn", "t1fnn")
 SETTLE_TOL_DEG = 0.2  # the paper's levelling requirement
@@ -75,13 +83,26 @@ class EpisodeSpec:
         )
         sensor = InclinometerParams(noise_std_deg=self.noise_std_deg, bias_deg=self.bias_deg)
         return EpisodeConfig(
-            rig=replace(rig, **dict(self.rig)),
-            sensor=replace(sensor, **dict(self.sensor)),
+            rig=_with_fields(rig, self.rig),
+            sensor=_with_fields(sensor, self.sensor),
             duration_s=self.duration_s,
             seed=self.seed,
             unit_backlash_mm=self.unit_backlash_mm,
-            sensor_errors=SensorErrors(self.drift_deg_per_sqrt_s, tuple(self.misalignment_deg)),
+            sensor_errors=SensorErrors(
+                self.drift_deg_per_sqrt_s,
+                # tuple() takes a list too; the cast states the length, which SensorErrors checks.
+                cast("tuple[float, float, float]", tuple(self.misalignment_deg)),
+            ),
         )
+
+
+def _with_fields(params: _Params, changes: tuple[tuple[str, object], ...]) -> _Params:
+    """``params`` with the fields named in ``changes`` replaced.
+
+    The names are data (a study's ``rig:``/``sensor:`` factors), so no static type can
+    check their values: the dataclass's own validation does, naming the field.
+    """
+    return replace(params, **dict(changes))
 
 
 @cache
