@@ -74,7 +74,7 @@ class InclinometerParams:
 class SensorErrors:
     """Errors of a real installation beyond the datasheet's white noise and fixed bias.
 
-    Both are off by default. They are not ROS parameters of `angle_sensor_sim` (yet): the
+    Both are off by default; the node declares them as parameters of their own, and the
     batched studies set them per episode.
     """
 

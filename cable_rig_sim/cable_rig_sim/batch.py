@@ -49,7 +49,8 @@ class RigBatch:
         cog_offsets_m: payload CoGs (N, 3) to use as they are; None resolves them from
             the params (``initial_tilt_deg``), all rows at once.
         unit_backlash_mm: play of the units' lead screws per rig, mm (None: none). Off by
-            default and not (yet) a RigParams field, so the ROS node runs without it.
+            default; not a RigParams field (the statics do not see it): the node has its
+            own `unit_backlash_mm` parameter.
 
     Raises:
         ValueError: lengths differ or the physics steps differ.
