@@ -203,6 +203,7 @@ class CableRigSimNode(Node):
                 "added_weights": str(len(rig.params.added_weights)),
                 "mode_frequencies_hz": _fmt(rig.mode_frequencies_hz),
                 **{f"commands_{k}": str(v) for k, v in self._counts.items()},
+                "commands_malformed": str(self._commands.malformed),
                 "command_publishers": str(self._commands.get_publisher_count()),
                 "competing_publishers": str(others),
                 "command_owner": self._owner.owner.hex() if self._owner.owner else "-",

@@ -54,7 +54,10 @@ class _Bytes(ctypes.Structure):  # rcutils_uint8_array_t, rcl_serialized_message
 
 
 class _Gid(ctypes.Structure):  # rmw_gid_t
-    _fields_ = [("implementation_identifier", ctypes.c_char_p), ("data", ctypes.c_uint8 * 16)]
+    _fields_ = [
+        ("implementation_identifier", ctypes.c_char_p),
+        ("data", ctypes.c_uint8 * GID_SIZE),
+    ]
 
 
 class _MessageInfo(ctypes.Structure):  # rmw_message_info_t
@@ -124,6 +127,8 @@ class SenderSubscription(Waitable):
         self.topic_name: str = self._handle.get_topic_name()
         self._index: int | None = None
         self._ready = False
+        self.malformed = 0  # messages that did not deserialise (dropped)
+        self.take_errors = 0  # takes rcl refused
         self._buffer = _Bytes()
         allocator = _rcutils.rcutils_get_default_allocator()
         if _rcutils.rcutils_uint8_array_init(ctypes.byref(self._buffer), 256, allocator):
@@ -143,7 +148,8 @@ class SenderSubscription(Waitable):
         taken = []
         with self._handle:
             while (item := self._take_one()) is not None:
-                taken.append(item)
+                if item[0] is not None:
+                    taken.append(item)
         return taken
 
     async def execute(self, taken_data: list[tuple[Any, bytes]]) -> None:
@@ -174,6 +180,12 @@ class SenderSubscription(Waitable):
             _rcutils.rcutils_uint8_array_fini(ctypes.byref(self._buffer))
 
     def _take_one(self) -> tuple[Any, bytes] | None:
+        """The next message and its GID; None when the queue is empty or rcl fails.
+
+        A message that does not deserialise comes back as (None, gid) and is counted in
+        ``malformed``: anyone on the graph can send any bytes under the type's name, and
+        one bad message must not stop the node (nor hide the ones behind it).
+        """
         info = _MessageInfo()
         ret = _rcl.rcl_take_serialized_message(
             self._handle.pointer, ctypes.byref(self._buffer), ctypes.byref(info), None
@@ -181,9 +193,15 @@ class SenderSubscription(Waitable):
         if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
             return None
         if ret != _RCL_RET_OK:
-            raise RuntimeError(f"rcl_take_serialized_message on {self.topic_name} failed: {ret}")
+            self.take_errors += 1  # nothing to deliver; the next wake-up tries again
+            return None
         data = ctypes.string_at(self._buffer.buffer, self._buffer.buffer_length)
-        return deserialize_message(data, self.msg_type), bytes(info.publisher_gid.data)
+        gid = bytes(info.publisher_gid.data)
+        try:
+            return deserialize_message(data, self.msg_type), gid
+        except Exception:  # rclpy raises RMWError and others on bad CDR
+            self.malformed += 1
+            return None, gid
 
 
 def create_sender_subscription(

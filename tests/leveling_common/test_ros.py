@@ -116,3 +116,27 @@ def test_each_message_comes_with_the_gid_the_graph_lists_for_its_publisher(
         nodes.probe.remove_waitable(sub)
         sub.destroy()
         nodes.close()
+
+
+def test_a_message_that_does_not_deserialise_is_counted_and_the_rest_delivered(
+    ros_context: Any,
+) -> None:
+    # Anyone can publish any bytes under the type's name: a sequence length beyond the
+    # buffer makes rclpy's deserialiser raise; the subscription must drop that one only.
+    nodes = Nodes(ros_context)
+    got: list[float] = []
+    sub = create_sender_subscription(
+        nodes.probe, Float64MultiArray, "cmd", 10, lambda m, gid: got.append(m.data[0])
+    )
+    try:
+        pub = nodes.probe.create_publisher(Float64MultiArray, "cmd", 10)
+        nodes.spin_until(lambda: sub.get_publisher_count() == 1)
+        pub.publish(Float64MultiArray(data=[1.0]))
+        pub.publish(b"\x00\x01\x00\x00\xff\xff\xff\x7f")  # raw CDR, length 2**31 - 1
+        pub.publish(Float64MultiArray(data=[2.0]))
+        nodes.spin_until(lambda: len(got) == 2 and sub.malformed == 1)
+        assert got == [1.0, 2.0] and sub.take_errors == 0
+    finally:
+        nodes.probe.remove_waitable(sub)
+        sub.destroy()
+        nodes.close()
