@@ -261,6 +261,8 @@ class LevelingControllerNode(Node):
         target_m = self._keepalive.command(now, decision.target_m)
         if target_m is not None:
             self._cmd_pub.publish(Float64MultiArray(data=target_m.tolist()))
+        if decision.state is State.DISABLED and self._keepalive.release():
+            self._cmd_pub.publish(Float64MultiArray())  # after the stop: the rig is free
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
             self._out_pub.publish(wire.output_message(values_m))

@@ -595,6 +595,9 @@ class Keepalive:
     The rig obeys one commander at a time and hands the command topic to another after its
     owner has been silent for a while; the policy sends nothing while LEVEL. So the last
     target is re-sent every ``period_s`` without one: the units are going there already.
+    Disabled, the controller lets go (``release``): it sends its stop, then an empty command,
+    then nothing, so an operator can command the rig. In FAULT it keeps re-sending the
+    stop: the units stay where they are until someone disables or re-enables it.
     """
 
     def __init__(self, period_s: float) -> None:
@@ -610,6 +613,12 @@ class Keepalive:
             target_m = self.last_target_m
         self.last_target_m, self._sent_s = target_m, t_s
         return target_m
+
+    def release(self) -> bool:
+        """Stop re-sending (disabled: the rig is handed over); True if a target was held."""
+        held = self.last_target_m is not None
+        self.last_target_m = None
+        return held
 
 
 def load_inverse_model(model_path: str | Path | None, network: str) -> InverseModel:

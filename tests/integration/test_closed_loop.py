@@ -36,6 +36,8 @@ def loop(ros_context: Any) -> Iterator[Loop]:
 def assert_commands_safe(loop: Loop) -> None:
     assert loop.commands, "the controller never commanded"
     for data in loop.commands:
+        if not data:  # a release of the rig's commands (when disabled), no target
+            continue
         assert len(data) == 2
         assert all(math.isfinite(v) and abs(v) <= STROKE_M for v in data)
 
@@ -123,10 +125,15 @@ def test_nan_is_rejected_out_of_range_faults_and_enable_re_arms(loop: Loop) -> N
     assert "was FAULT" in loop.enable(True)
     loop.advance(1.0)
     assert loop.state() == "LEVELING"
+    n_commands = len(loop.commands)
     assert "disabled" in loop.enable(False)
     loop.advance(1.0)
     assert loop.state() == "DISABLED"
     assert np.ptp(np.array(loop.unit_pos_m[-50:]), axis=0).max() < 1e-9
+    # Disabled, it stops the units, then releases the rig's commands ([]) and stays silent,
+    # so that another commander may take over.
+    assert len(loop.commands[n_commands:]) == 2 and loop.commands[-1] == []
+    assert len(loop.commands[-2]) == 2
     assert_commands_safe(loop)
 
 

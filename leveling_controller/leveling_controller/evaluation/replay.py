@@ -55,6 +55,7 @@ from leveling_controller.policy import (
     Keepalive,
     LevelingPolicy,
     PolicyConfig,
+    State,
 )
 
 __all__ = [
@@ -296,6 +297,8 @@ def _event(names: Topics, m: Any, msg: Any) -> Event | None:
         pos = wire.joint_positions(msg.name, msg.position)  # None: the node ignores it
         return Event("joints", log_ns, pos, _time_ns(msg.header.stamp))
     if topic == names.commands:
+        if not msg.data:  # a release (disabled, or the node ending): no target to compare
+            return None
         return Event("command", log_ns, np.asarray(msg.data, dtype=float))
     if topic == names.output:
         return Event("output", log_ns, np.asarray(msg.data, dtype=float))
@@ -577,6 +580,8 @@ def replay_events(
             agreeing += tick.state == str(decision.state)
         out = _output_m(decision)
         target_m = keepalive.command(now, decision.target_m)
+        if decision.state is State.DISABLED:
+            keepalive.release()  # as the node does: it lets go of the rig
         if target_m is None and out is None and tick.command is None and tick.output is None:
             continue
         records.append(
