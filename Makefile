@@ -42,8 +42,8 @@ bench: venv
 	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
 
 # The paper's protocol, the payload sweep, the powered study and docs/results.md. The study
-# resumes from out/study (docs/study.md): after a change of the simulator or the policy,
-# rm -rf out/study first. About 10 minutes on 2 cores with the batched simulator.
+# resumes from out/study (docs/study.md); a change of the simulating code or the model reruns
+# it whole. About 10 minutes on 2 cores.
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep

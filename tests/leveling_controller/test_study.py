@@ -320,18 +320,37 @@ def test_training_levels_train_once_and_are_cached(tmp_path: Path, monkeypatch) 
 # --- specs and the command line ----------------------------------------------------------
 
 
-def test_the_default_spec_fits_the_time_budget() -> None:
+def test_the_default_spec_sweeps_every_factor() -> None:
     spec = load_spec()
-    episodes = 2 * spec.episodes * len(spec.conditions())
-    assert spec.episodes == 1000
-    # 10 minutes on 2 cores at 200 episodes/s each, with about 2 minutes for the training
-    # sessions and 1 s per condition for the statistics.
-    assert episodes / 400.0 + 120.0 + len(spec.conditions()) < 600.0
-    assert {f.field for f in spec.pending} <= {
-        "rig:backlash_m",
-        "sensor:drift_deg_per_sqrt_s",
-        "sensor:misalignment_deg",
+    assert spec.episodes == 1000 and spec.duration_s == 20.0 and not spec.pending
+    fields = {f.field for f in spec.factors}
+    assert fields == {
+        "noise_std_deg",
+        "bias_deg",
+        "wind_force_std_n",
+        "payload_mass_kg",
+        "cog_depth_m",
+        "operator_tolerance_deg",
+        "unit_backlash_mm",
+        "drift_deg_per_sqrt_s",
+        "misalignment_deg",
     }
+    # The nominal condition and one per level: 37 conditions, 74 000 episodes.
+    assert len(spec.conditions()) == 1 + sum(len(f.levels) for f in spec.factors) == 37
+
+
+def test_a_change_of_the_simulating_code_reruns_every_condition(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = small_spec()
+    study.run_study(tmp_path, spec, seed=3, jobs=1, simulate=stub_simulate)
+    again = Interrupt(stop_at=None)
+    study.run_study(tmp_path, spec, seed=3, jobs=1, simulate=again)
+    assert again.episodes == 0  # the same code: every record is reused
+    monkeypatch.setattr(study_spec, "code_fingerprint", lambda: "another simulator")
+    changed = Interrupt(stop_at=None)
+    study.run_study(tmp_path, spec, seed=3, jobs=1, simulate=changed)
+    assert changed.episodes == len(spec.conditions()) * 2 * spec.episodes
 
 
 @pytest.mark.parametrize(

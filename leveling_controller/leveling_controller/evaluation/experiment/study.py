@@ -39,6 +39,7 @@ from .study_spec import (
     TRAINING_STREAM,
     Condition,
     StudySpec,
+    code_fingerprint,
     default_value,
     pair_specs,
     seed_sequence,
@@ -216,7 +217,7 @@ def _concat(parts: list[BatchResult]) -> BatchResult:
 
 def _model_file(out: Path, spec: StudySpec, seed: int, condition: Condition) -> Path:
     key = hashlib.sha256(
-        json.dumps([seed, condition.label, spec.training_adjustments]).encode()
+        json.dumps([seed, condition.label, spec.training_adjustments, code_fingerprint()]).encode()
     ).hexdigest()[:12]
     return out / "models" / f"operator_{condition.label}-{key}.json"
 

@@ -12,6 +12,7 @@ do not depend on how the pairs are split into batches, processes or cluster work
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -26,6 +27,7 @@ import yaml
 from angle_sensor_sim.model import InclinometerParams
 from cable_rig_sim.params import RigParams
 from leveling_controller.evaluation.episodes import EpisodeSpec
+from leveling_controller.policy import DEFAULT_MODEL_PATH
 
 DEFAULT_SPEC_PATH = Path(__file__).with_name("study_default.yaml")
 TRAINING_FIELD = "operator_tolerance_deg"
@@ -109,9 +111,12 @@ class StudySpec:
         return [f for f in self.factors if not f.levels]
 
     def condition_key(self, condition: Condition, seed: int) -> str:
-        """A hash of everything that decides a condition's numbers (not the batching)."""
+        """A hash of everything that decides a condition's numbers (not the batching): the
+        spec, the seed, and the code and shipped model that simulate it (`code_fingerprint`),
+        so that a resumed study never mixes in records of an older simulator."""
         doc = {
             "seed": seed,
+            "code": code_fingerprint(),
             "condition": [condition.field, condition.label],
             **{k: v for k, v in self.to_json().items() if k not in ("factors", "batch_pairs")},
         }
@@ -121,6 +126,32 @@ class StudySpec:
         doc = dataclasses.asdict(self)
         doc["defaults"] = dict(self.defaults)
         return json.loads(json.dumps(doc))
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """A hash of what decides an episode's numbers: the sources of the rig, the sensor
+    model, the networks and their training, the policy, the episode runner and the
+    manual-session simulator, and the shipped model's file."""
+    import angle_sensor_sim
+    import cable_rig_sim
+    import leveling_controller
+    import t2fnn_core
+
+    controller = Path(leveling_controller.__file__).parent
+    files = [
+        *sorted(Path(cable_rig_sim.__file__).parent.glob("*.py")),
+        *sorted(Path(angle_sensor_sim.__file__).parent.glob("*.py")),
+        *sorted(Path(t2fnn_core.__file__).parent.glob("*.py")),
+        controller / "policy.py",
+        *sorted((controller / "evaluation").glob("*.py")),
+        *sorted((controller / "training").glob("*.py")),
+        DEFAULT_MODEL_PATH,
+    ]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def level_label(level: object) -> str:
