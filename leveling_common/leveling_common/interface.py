@@ -112,3 +112,10 @@ def output_message(values_m: np.ndarray) -> Float64MultiArray:
 def output_labels(msg: Float64MultiArray) -> tuple[str, ...]:
     """The field names a /leveling/output message carries (empty for unlabelled ones)."""
     return tuple(msg.layout.dim[0].label.split(",")) if msg.layout.dim else ()
+
+
+# ROS domain ids for runs that must not meet other ROS traffic on the host (demo, process
+# tests). Fast DDS listens on 7400 + 250 * id (+ a few): from 215 up that stays above
+# Linux's default ephemeral port range (32768-60999), where an outgoing connection could
+# already hold the port; 232 is the highest id. 0-101 stay free for everyone else.
+ISOLATED_DOMAIN_IDS = range(215, 233)

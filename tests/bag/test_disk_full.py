@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.bag import recover
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
@@ -111,7 +112,7 @@ def test_bag_record_on_a_full_disk_exits_non_zero_in_one_line(
     env = dict(
         os.environ,
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_DOMAIN_ID=str(random.randint(102, 200)),
+        ROS_DOMAIN_ID=str(random.choice(ISOLATED_DOMAIN_IDS)),
     )
     bag = disk / "run"
     publisher = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env)

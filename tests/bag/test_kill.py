@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.bag import recover
 from leveling_controller.bag.errors import BagError
 from leveling_controller.bag.reader import BagReader
@@ -69,7 +70,7 @@ def killed_and_stopped(tmp_path_factory: pytest.TempPathFactory) -> dict:
     env = dict(
         os.environ,
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_DOMAIN_ID=str(random.randint(102, 200)),
+        ROS_DOMAIN_ID=str(random.choice(ISOLATED_DOMAIN_IDS)),
     )
     publisher = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env)
     recorders = {

@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
+
 PUBLISHER = """
 import sys, time
 import rclpy
@@ -61,7 +63,7 @@ def _env() -> dict[str, str]:
     return dict(
         os.environ,
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_DOMAIN_ID=str(random.randint(150, 230)),
+        ROS_DOMAIN_ID=str(random.choice(ISOLATED_DOMAIN_IDS)),
     )
 
 
@@ -154,7 +156,7 @@ def replay(workdir: Path) -> tuple[float, float, float]:
         count = sum(1 for _ in reader.messages())
         read_rate = count / (time.perf_counter() - start)
     context = Context()
-    rclpy.init(context=context, domain_id=random.randint(150, 230))
+    rclpy.init(context=context, domain_id=random.choice(ISOLATED_DOMAIN_IDS))
     try:
         node = rclpy.create_node("bench_player", context=context)
         with BagReader(fast) as reader:

@@ -26,6 +26,7 @@ import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.evaluation.lockstep import (
     EpisodeConfig,
     EpisodeResult,
@@ -207,7 +208,7 @@ def between_processes(seconds: float = 10.0, rate_hz: float = 50.0) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    domain = random.randint(120, 220)
+    domain = random.choice(ISOLATED_DOMAIN_IDS)
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     exe = Path(sys.executable).parent / "leveling-controller"
     proc = subprocess.Popen(

@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
+
 COGS_M = [(0.02, 0.0, -0.2), (0.0, 0.03, -0.2), (0.01, 0.01, -0.25)]
 
 
@@ -27,7 +29,7 @@ def max_gap_s(stamps: list[float]) -> float:
 
 def main() -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(random.randint(110, 200))
+    os.environ["ROS_DOMAIN_ID"] = str(random.choice(ISOLATED_DOMAIN_IDS))
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter

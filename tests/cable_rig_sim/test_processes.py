@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.statics import solve_statics
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 
 pytestmark = pytest.mark.slow  # separate processes with discovery
 
@@ -40,7 +41,7 @@ def stamp_s(msg: Any) -> float:
 
 @pytest.fixture
 def domain_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
-    domain = str(random.randint(150, 230))
+    domain = str(random.choice(ISOLATED_DOMAIN_IDS))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.setenv("ROS_DOMAIN_ID", domain)
     return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": domain}

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
+
 pytestmark = pytest.mark.slow  # one process start per bad parameter
 
 BIN = Path(sys.executable).parent
@@ -31,7 +33,7 @@ def test_bad_start_up_parameter_exits_2_with_one_line(
     env = {
         **os.environ,
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "ROS_DOMAIN_ID": str(random.randint(150, 230)),
+        "ROS_DOMAIN_ID": str(random.choice(ISOLATED_DOMAIN_IDS)),
     }
     done = subprocess.run(
         [str(BIN / script), "--ros-args", *args],

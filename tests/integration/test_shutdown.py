@@ -20,10 +20,13 @@ from pathlib import Path
 
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
+
 pytestmark = pytest.mark.slow  # 120 processes
 
 BIN = Path(sys.executable).parent
 CYCLES = 20
+FIRST_DOMAIN = random.randrange(len(ISOLATED_DOMAIN_IDS))
 # A line each node logs once it is spinning or about to: the signal comes after all three.
 READY = {
     "cable-rig-sim": "rig ready",
@@ -37,7 +40,10 @@ def run_stack(cycle: int, signum: int, folder: Path) -> list[tuple[str, int, str
     env = {
         **os.environ,
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "ROS_DOMAIN_ID": str(random.randint(1, 101)),
+        # Stacks run concurrently: consecutive cycles never share a domain.
+        "ROS_DOMAIN_ID": str(
+            ISOLATED_DOMAIN_IDS[(FIRST_DOMAIN + cycle) % len(ISOLATED_DOMAIN_IDS)]
+        ),
     }
     started = []
     for exe in ("angle-sensor-sim", "cable-rig-sim", "leveling-controller"):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.policy import Keepalive, check_model_gains, load_inverse_model
 from t2fnn_core import IT2FNN, paper_model
 
@@ -66,7 +67,7 @@ def test_the_node_refuses_an_implausible_model_at_start_up_with_one_line(tmp_pat
     env = {
         **os.environ,
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "ROS_DOMAIN_ID": str(random.randint(150, 230)),
+        "ROS_DOMAIN_ID": str(random.choice(ISOLATED_DOMAIN_IDS)),
     }
     run = subprocess.run(
         [str(VENV_BIN / "leveling-controller"), "--ros-args", "-p", f"model_path:={path}"],

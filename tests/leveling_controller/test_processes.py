@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.operations import ament
 
 pytestmark = pytest.mark.slow  # separate processes with discovery
@@ -27,7 +28,7 @@ def isolated_env() -> dict[str, str]:
     return {
         **os.environ,
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "ROS_DOMAIN_ID": str(random.randint(150, 230)),
+        "ROS_DOMAIN_ID": str(random.choice(ISOLATED_DOMAIN_IDS)),
     }
 
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import pytest
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.operations import ament, launch_file
 
 pytestmark = pytest.mark.slow  # a colcon build per mode and a node process
@@ -134,7 +135,7 @@ def test_a_node_from_the_overlay_publishes_and_stops_cleanly(
     from sensor_msgs.msg import JointState
 
     _, ws = workspace
-    domain = random.randint(150, 230)
+    domain = random.choice(ISOLATED_DOMAIN_IDS)
     isolation = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)}
     for key, value in isolation.items():
         monkeypatch.setenv(key, value)

@@ -36,6 +36,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_controller.evaluation.lockstep import settling_time_s
 from leveling_controller.operations import launch_file
 from leveling_controller.training.train import PAPER_START_ANGLES_DEG
@@ -365,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, LookupError) as error:  # LaunchFileError is a ValueError
         print(f"demo: {error}", file=sys.stderr)
         return 2
-    domain = random.randint(120, 220)  # unique enough; discovery stays on this host anyway
+    domain = random.choice(ISOLATED_DOMAIN_IDS)  # discovery stays on this host
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     stop = _Stop()
