@@ -1,4 +1,4 @@
-"""The entry point of every node executable: one start-up, one orderly stop, three exit codes.
+"""The entry point of every node executable: one start-up, one orderly stop, two exit codes.
 
 rclpy's own signal handlers shut the context down while callbacks may still be running, so
 a node stopped by Ctrl-C or SIGTERM now and then exits 1 with "publisher's context is
@@ -7,7 +7,8 @@ only trigger a guard condition, the executor returns from its wait, and the node
 destroyed and the context shut down in that order, with nothing left running.
 
 Exit codes: 0 after SIGINT or SIGTERM (or an external shutdown), 2 with one line on stderr
-when the node cannot start (bad ``--ros-args``, a bad parameter, an unusable model file).
+when the node cannot start (bad ``--ros-args``, a bad parameter, an unusable model file);
+anything else is a bug, and Python's own 1 with its traceback says so.
 
 The bag tools (``leveling_controller.bag``) keep their own handling of the same kind: the
 bag library imports nothing of the project, so it cannot use this module.
