@@ -1,21 +1,34 @@
-"""A full disk: a small tmpfs gives a real ENOSPC from the kernel.
+"""A full disk: every write path of the bag tools meets a real write failure.
 
 Writing stops with one line naming the file and the cause and leaves a file bag-recover
 restores up to its last complete chunk; recovering on a full disk fails in one line and
 leaves the original untouched; bag-record as a process exits non-zero without a traceback.
-Skipped, with the reason, where no tmpfs can be mounted (it needs root or CAP_SYS_ADMIN).
+
+Each test runs on two disks. ``tmpfs`` is a small mounted tmpfs, the kernel's own ENOSPC;
+it is skipped, with the reason, where no tmpfs can be mounted (it needs root or
+CAP_SYS_ADMIN). The other always runs: in-process, ``quota`` makes every file opened for
+writing under a directory a real file whose raw ``write`` stops at the disk's capacity like
+the kernel does (a short write, then ENOSPC), under the library's own buffered stream; for a
+process, ``rlimit`` sets RLIMIT_FSIZE in the child (SIGXFSZ ignored), so the kernel fails
+its writes past the limit with EFBIG.
 """
 
 from __future__ import annotations
 
+import errno
+import io
 import os
 import random
+import resource
 import shutil
+import signal
 import subprocess
 import sys
 import uuid
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -29,35 +42,116 @@ from .corpus import TYPES, _messages, intact_messages, write_base
 from .test_kill import PUBLISHER, _command
 
 
+@dataclass(frozen=True)
+class Disk:
+    """A directory that holds only so much, and how a write that does not fit fails."""
+
+    path: Path
+    cause: str  # the strerror of the failing write
+    free_bytes: Callable[[], int]
+    limit_child: Callable[[], None] | None = None  # preexec_fn for a process writing here
+
+
+def _used_bytes(root: Path) -> int:
+    return sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
+
+
+class _QuotaFile(io.FileIO):
+    """A real file whose writes stop where the disk is full: first short, then ENOSPC."""
+
+    def __init__(self, path: Path, mode: str, room: Callable[[], int]) -> None:
+        super().__init__(path, mode)
+        self._room = room
+
+    def write(self, data: Any) -> int:
+        room = self._room()
+        if room <= 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        written = super().write(memoryview(data).cast("B")[:room])
+        assert written is not None  # a blocking file
+        return written
+
+
+def _tmpfs(point: Path, size: int) -> Disk:
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(point)],
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode:
+        pytest.skip(f"cannot mount a tmpfs here for a real ENOSPC: {done.stderr.strip()}")
+
+    def free() -> int:
+        st = os.statvfs(point)
+        return st.f_bavail * st.f_frsize
+
+    return Disk(point, os.strerror(errno.ENOSPC), free)
+
+
+def _quota(point: Path, size: int, monkeypatch: pytest.MonkeyPatch) -> Disk:
+    real_open = Path.open
+
+    def free() -> int:
+        return size - _used_bytes(point)
+
+    def open_(self: Path, mode: str = "r", buffering: int = -1, **text: Any) -> Any:
+        if not set(mode) & set("wxa") or point not in self.absolute().parents:
+            return real_open(self, mode, buffering, **text)
+        assert "+" not in mode and buffering != 0, mode
+        stream = io.BufferedWriter(_QuotaFile(self, mode.replace("b", "").replace("t", ""), free))
+        if "b" in mode:
+            return stream
+        text["encoding"] = io.text_encoding(text.get("encoding"))
+        return io.TextIOWrapper(stream, **text)
+
+    monkeypatch.setattr(Path, "open", open_)
+    return Disk(point, os.strerror(errno.ENOSPC), free)
+
+
+def _rlimit(point: Path, size: int) -> Disk:
+    def limit_child() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+    return Disk(point, os.strerror(errno.EFBIG), lambda: size, limit_child)
+
+
 @pytest.fixture
-def small_disk(tmp_path: Path) -> Iterator[Callable[[int], Path]]:
-    """Mount a tmpfs of the given size (bytes) under tmp_path; unmounted afterwards."""
+def small_disk(
+    request: pytest.FixtureRequest, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[Callable[[int], Disk]]:
+    """Make a disk of the given size (bytes) under tmp_path, of the kind the test asks for."""
+    kind = request.param
     mounted: list[Path] = []
 
-    def mount(size: int) -> Path:
+    def make(size: int) -> Disk:
         point = tmp_path / f"disk_{uuid.uuid4().hex[:6]}"
         point.mkdir()
-        done = subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(point)],
-            capture_output=True,
-            text=True,
-        )
-        if done.returncode:
-            pytest.skip(f"cannot mount a tmpfs here for a real ENOSPC: {done.stderr.strip()}")
+        if kind == "quota":
+            return _quota(point, size, monkeypatch)
+        if kind == "rlimit":
+            return _rlimit(point, size)
+        disk = _tmpfs(point, size)
         mounted.append(point)
-        return point
+        return disk
 
     try:
-        yield mount
+        yield make
     finally:
         for point in mounted:
             subprocess.run(["umount", "-l", str(point)], check=False)
 
 
+in_process = pytest.mark.parametrize("small_disk", ["tmpfs", "quota"], indirect=True)
+as_process = pytest.mark.parametrize("small_disk", ["tmpfs", "rlimit"], indirect=True)
+
+
+@in_process
 def test_writer_on_a_full_disk_stops_in_one_line_and_leaves_a_recoverable_bag(
-    small_disk: Callable[[int], Path], tmp_path: Path
+    small_disk: Callable[[int], Disk], tmp_path: Path
 ) -> None:
-    disk = small_disk(128 * 1024)
+    made = small_disk(128 * 1024)
+    disk = made.path
     writer = BagWriter(disk / "bag", chunk_interval_s=0.1)
     writer.open()
     for topic, type_name in TYPES.items():
@@ -69,7 +163,7 @@ def test_writer_on_a_full_disk_stops_in_one_line_and_leaves_a_recoverable_bag(
                 writer.write(topic, data, t_ns + lap * 10**10, t_ns)
                 written += 1
     text = str(exc.value)
-    assert text == f"cannot write {disk}/bag/bag_0.mcap: No space left on device"
+    assert text == f"cannot write {disk}/bag/bag_0.mcap: {made.cause}"
     with pytest.raises(BagError) as closing:
         writer.close()
     assert "\n" not in str(closing.value) and f"bag-recover {disk / 'bag'}" in str(closing.value)
@@ -81,20 +175,22 @@ def test_writer_on_a_full_disk_stops_in_one_line_and_leaves_a_recoverable_bag(
     assert result[0].message_count == readable.total() > 0.8 * written
 
 
+@in_process
 def test_recover_on_a_full_disk_fails_in_one_line_and_leaves_the_original(
-    small_disk: Callable[[int], Path], capsys: pytest.CaptureFixture[str]
+    small_disk: Callable[[int], Disk], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    disk = small_disk(256 * 1024)
+    made = small_disk(256 * 1024)
+    disk = made.path
     bag = write_base(disk / "bag", "zstd")
     mcap = bag / "bag_0.mcap"
     mcap.write_bytes(mcap.read_bytes()[:-2000])  # cut off: needs rebuilding
     original = mcap.read_bytes()
-    free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+    free = made.free_bytes()
     (disk / "filler").write_bytes(bytes(free - len(original) // 2))  # room for half a copy
     assert recover.main([str(bag)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("bag-recover: error: cannot write ")
-    assert "No space left on device" in err and f"{mcap} is untouched" in err
+    assert made.cause in err and f"{mcap} is untouched" in err
     assert mcap.read_bytes() == original
     assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
     (disk / "filler").unlink()  # space again: now it works
@@ -104,10 +200,12 @@ def test_recover_on_a_full_disk_fails_in_one_line_and_leaves_the_original(
 
 
 @pytest.mark.slow
+@as_process
 def test_bag_record_on_a_full_disk_exits_non_zero_in_one_line(
-    small_disk: Callable[[int], Path], tmp_path: Path
+    small_disk: Callable[[int], Disk], tmp_path: Path
 ) -> None:
-    disk = small_disk(96 * 1024)
+    made = small_disk(96 * 1024)
+    disk = made.path
     env = dict(
         os.environ,
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -119,6 +217,7 @@ def test_bag_record_on_a_full_disk_exits_non_zero_in_one_line(
         recorder = subprocess.run(
             [*_command("bag-record"), "-o", str(bag), "/rig/inclination", "--no-progress"],
             env=env,
+            preexec_fn=made.limit_child,
             capture_output=True,
             text=True,
             timeout=120,  # at 100 Hz the disk is full in about 10 s
@@ -130,7 +229,7 @@ def test_bag_record_on_a_full_disk_exits_non_zero_in_one_line(
     assert "Traceback" not in recorder.stderr
     errors = [line for line in recorder.stderr.splitlines() if "error" in line.lower()]
     assert len(errors) == 1, recorder.stderr
-    assert errors[0].startswith(f"bag-record: error: cannot write {bag}/run_0.mcap: No space")
+    assert errors[0].startswith(f"bag-record: error: cannot write {bag}/run_0.mcap: {made.cause}")
     assert f"bag-recover {bag}" in errors[0]
     copy = tmp_path / "copy"
     shutil.copytree(bag, copy)
