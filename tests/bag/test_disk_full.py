@@ -175,28 +175,61 @@ def test_writer_on_a_full_disk_stops_in_one_line_and_leaves_a_recoverable_bag(
     assert result[0].message_count == readable.total() > 0.8 * written
 
 
+def _cut_bag(path: Path) -> tuple[Path, bytes]:
+    """A bag at ``path`` whose one file is cut off (it needs rebuilding), and its bytes."""
+    mcap = write_base(path, "zstd") / "bag_0.mcap"
+    mcap.write_bytes(mcap.read_bytes()[:-2000])
+    return mcap, mcap.read_bytes()
+
+
+def _check_untouched(err: str, cause: str, mcap: Path, original: bytes) -> None:
+    """A failed recovery in place: one line naming the cause, the original as it was, and
+    nothing else left in the bag."""
+    assert err.count("\n") == 1 and err.startswith("bag-recover: error: cannot write ")
+    assert cause in err and f"{mcap} is untouched" in err
+    assert mcap.read_bytes() == original
+    assert sorted(p.name for p in mcap.parent.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+
+
+def _check_recovers(bag: Path) -> None:
+    """With room again, recovery works and keeps every message an independent scan finds."""
+    assert recover.main([str(bag)]) == 0
+    with BagReader(bag) as reader:
+        assert reader.message_count == intact_messages(bag / "bag_0.mcap.damaged").total()
+
+
 @in_process
 def test_recover_on_a_full_disk_fails_in_one_line_and_leaves_the_original(
     small_disk: Callable[[int], Disk], capsys: pytest.CaptureFixture[str]
 ) -> None:
     made = small_disk(256 * 1024)
     disk = made.path
-    bag = write_base(disk / "bag", "zstd")
-    mcap = bag / "bag_0.mcap"
-    mcap.write_bytes(mcap.read_bytes()[:-2000])  # cut off: needs rebuilding
-    original = mcap.read_bytes()
+    mcap, original = _cut_bag(disk / "bag")
     free = made.free_bytes()
     (disk / "filler").write_bytes(bytes(free - len(original) // 2))  # room for half a copy
-    assert recover.main([str(bag)]) == 1
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("bag-recover: error: cannot write ")
-    assert made.cause in err and f"{mcap} is untouched" in err
-    assert mcap.read_bytes() == original
-    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    assert recover.main([str(mcap.parent)]) == 1
+    _check_untouched(capsys.readouterr().err, made.cause, mcap, original)
     (disk / "filler").unlink()  # space again: now it works
-    assert recover.main([str(bag)]) == 0
-    with BagReader(bag) as reader:
-        assert reader.message_count == intact_messages(bag / "bag_0.mcap.damaged").total()
+    _check_recovers(mcap.parent)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("small_disk", ["rlimit"], indirect=True)
+def test_bag_recover_over_its_file_size_limit_fails_in_one_line_and_leaves_the_original(
+    small_disk: Callable[[int], Disk], tmp_path: Path
+) -> None:
+    mcap, original = _cut_bag(tmp_path / "bag")
+    made = small_disk(len(original) // 2)  # the process may write half a copy per file
+    done = subprocess.run(
+        [*_command("bag-recover"), str(mcap.parent)],
+        preexec_fn=made.limit_child,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 1
+    _check_untouched(done.stderr, made.cause, mcap, original)
+    _check_recovers(mcap.parent)  # in this process: no limit
 
 
 @pytest.mark.slow
