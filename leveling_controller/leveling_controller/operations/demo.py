@@ -43,6 +43,7 @@ from leveling_controller.training.train import PAPER_START_ANGLES_DEG
 BAND_DEG = 0.2
 DEADLINE_S = 20.0
 LAUNCH_FILE = "launch/leveling.launch.xml"
+SERVICE_TIMEOUT_S = 10.0  # for the enable service to appear, and then to answer
 # Short names for the nodes of leveling.launch.xml in the demo's messages.
 ROLES = {
     "cable_rig_sim": "rig",
@@ -72,7 +73,9 @@ class Child:
         )
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code (None: never started)."""
+        if self.log is not None:  # also when start() opened it and then failed
+            self.log.close()
         if self.proc is None:
             return None
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
@@ -83,8 +86,6 @@ class Child:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 continue
-        if self.log is not None:
-            self.log.close()
         return self.proc.wait()
 
     def tail(self, lines: int = 5) -> str:
@@ -375,10 +376,15 @@ def main(argv: list[str] | None = None) -> int:
         f"demo: domain {domain}, logs in {logs}; starting {names}"
         + (f" in {where}" if where else "")
     )
-    for rig in rigs:
-        for child in rig.children:
-            child.start(env)
-    try:
+    try:  # inside: a child that cannot start still gets the ones started before it stopped
+        for rig in rigs:
+            for child in rig.children:
+                try:
+                    child.start(env)
+                except OSError as error:
+                    who = f"{rig.prefix()}{child.name}"
+                    print(f"demo: cannot start {who}: {error}", file=sys.stderr)
+                    return 1
         return _supervise(args, rigs, stop, stamp)
     finally:
         for rig in rigs:  # each set in reverse launch order: the rig, the clock, stops last
@@ -406,14 +412,6 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
     observers = [_observer(context, rig) for rig in rigs]
     for node in observers:
         executor.add_node(node)
-    for rig in rigs if not args.no_bag else []:
-        rig.writer = BagWriter(_bag_path(args, rig, stamp), compression="zstd")
-        rig.writer.open()
-        rec_node = rclpy.create_node(
-            "bag_recorder", namespace=rig.namespace or None, context=context
-        )
-        rig.recorder = Recorder(rec_node, rig.writer, regex=rig.plan.variables["record_regex"])
-        executor.add_node(rec_node)
     processes = [c for rig in rigs for c in rig.children]
     tty = sys.stdout.isatty() and len(rigs) == 1
 
@@ -431,7 +429,16 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
                 rig.recorder.poll_topics()
                 rig.writer.flush()
 
-    try:
+    try:  # the finally closes every bag opened, also when a later one fails to start
+        for rig in rigs if not args.no_bag else []:
+            rig.writer = BagWriter(_bag_path(args, rig, stamp), compression="zstd")
+            rig.writer.open()
+            rec_node = rclpy.create_node(
+                "bag_recorder", namespace=rig.namespace or None, context=context
+            )
+            regex = rig.plan.variables["record_regex"]
+            rig.recorder = Recorder(rec_node, rig.writer, regex=regex)
+            executor.add_node(rec_node)
         # 1. Wait until every controller hears its sensor and its rig (its diagnostics say so).
         deadline = time.monotonic() + 30.0
         while not all(_connected(rig.series) for rig in rigs):
@@ -444,14 +451,19 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
         # 2. Enable: t = 0 of each run.
         for rig, node in zip(rigs, observers, strict=True):
             client = node.create_client(SetBool, "leveling_controller/enable")
-            if not client.wait_for_service(timeout_sec=10.0):
+            if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT_S):
                 return _abort(stop, dead(), f"no {client.srv_name} service")
             future = client.call_async(SetBool.Request(data=True))
-            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            executor.spin_until_future_complete(future, timeout_sec=SERVICE_TIMEOUT_S)
+            response = future.result() if future.done() else None
+            if response is None:
+                client.remove_pending_request(future)
+                why = f"{client.srv_name} did not answer within {SERVICE_TIMEOUT_S:g} s"
+                return _abort(stop, dead(), why)
             rig.t0_s = rig.series.now_s
             print(
                 f"demo: {rig.prefix()}controller enabled at sim time {rig.t0_s:.2f} s "
-                f"({future.result().message})"
+                f"({response.message})"
             )
         # 3. Run, with a progress line and the recorders' housekeeping.
         next_show = next_poll = time.monotonic()
@@ -484,6 +496,7 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
         for rig in rigs:
             if rig.recorder is not None:
                 rig.recorder.destroy()
+            if rig.writer is not None:  # also when its recorder failed to start
                 rig.writer.close()
         executor.shutdown()
         context.try_shutdown()
