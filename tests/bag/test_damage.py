@@ -18,7 +18,7 @@ from leveling_controller.bag.reader import BagReader, Damage
 from leveling_controller.bag.topic import Topic
 from leveling_controller.bag.writer import BagWriter
 
-from .corpus import intact_messages, layout, write_base
+from .corpus import TYPES, intact_messages, layout, write_base
 from .helpers import CaptureNode
 
 
@@ -228,3 +228,29 @@ def test_reader_reads_an_unchunked_file(tmp_path: Path) -> None:
         writer.finish()
     with BagReader(path) as reader:
         assert [m.log_time_ns for m in reader.messages(["/t"])] == [10, 20, 30]
+
+
+def test_recover_drops_only_the_topic_whose_schema_is_damaged_with_the_summary_gone(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = write_base(tmp_path / "bag", "zstd")
+    mcap = bag / "bag_0.mcap"
+    with BagReader(bag) as reader:
+        before = dict(reader.counts)
+    data = bytearray(mcap.read_bytes())
+    lay = layout(bytes(data))
+    pos = next(p for p, _ in lay.definitions if data[p] == 0x03)  # the first schema record
+    name_len = int.from_bytes(data[pos + 11 : pos + 15], "little")
+    victim = next(
+        t for t, ty in TYPES.items() if ty == data[pos + 15 : pos + 15 + name_len].decode()
+    )
+    data[pos + 11] ^= 0x40  # its name's length: the fields no longer fill the record
+    mcap.write_bytes(bytes(data[: lay.summary_start]))  # and no summary holds a copy
+    (bag / "metadata.yaml").unlink()
+    assert recover.main([str(bag)]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert f"dropped {before[victim]} messages of {victim}, no usable schema" in line
+    assert "lost 0 damaged chunks," in line and "holding" not in line  # no chunk was damaged
+    with BagReader(bag) as reader:
+        assert dict(reader.counts) == {t: n for t, n in before.items() if t != victim}
+        assert not reader.check()

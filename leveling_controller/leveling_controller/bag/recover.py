@@ -36,7 +36,9 @@ class Recovered:
     path: Path
     rebuilt: bool
     kept: dict[str, int] = field(default_factory=dict)  # messages per topic
-    lost: dict[str, int] = field(default_factory=dict)  # per topic, from damaged chunks' indexes
+    lost: dict[str, int] = field(default_factory=dict)  # per topic: damaged chunks' + dropped
+    dropped: dict[str, int] = field(default_factory=dict)  # readable, of an unusable channel
+    unusable: dict[str, str] = field(default_factory=dict)  # topic -> why its channel is
     chunks_kept: int = 0
     chunks_lost: int = 0
     bytes_lost: int = 0
@@ -57,8 +59,10 @@ class Recovered:
             f"from {self.chunks_kept} chunks"
         )
         if self.chunks_lost or self.bytes_lost:
-            lost = sum(self.lost.values())
-            held = f" holding at least {lost} messages{_per_topic(self.lost)}" if lost else ""
+            damaged = {t: n - self.dropped.get(t, 0) for t, n in self.lost.items()}
+            damaged = {t: n for t, n in damaged.items() if n}
+            lost = sum(damaged.values())
+            held = f" holding at least {lost} messages{_per_topic(damaged)}" if lost else ""
             text += (
                 f"; lost {self.chunks_lost} damaged chunk{'' if self.chunks_lost == 1 else 's'}"
                 f"{held}, "
@@ -67,6 +71,8 @@ class Recovered:
             )
         else:
             text += "; nothing lost (only the index, footer or end marker was damaged)"
+        for topic, n in sorted(self.dropped.items()):
+            text += f"; dropped {n} messages of {topic}, no usable schema ({self.unusable[topic]})"
         return text + f"; original kept as {self.kept_as.name if self.kept_as else '-'}"
 
 
@@ -105,8 +111,9 @@ def rebuild(path: Path, out: Path) -> Recovered:
     """Write every readable message of ``path`` into a finished MCAP file ``out``.
 
     Raises:
-        BagError: ``path`` is not a ros2 MCAP file, a channel's schema is unusable, or
-            ``out`` cannot be written (it is removed then).
+        BagError: ``path`` is not a ros2 MCAP file, or ``out`` cannot be written (it is
+            removed then). A channel whose schema is unusable (missing, not ros2msg, not
+            cdr) loses only its own messages, counted in ``lost`` and ``dropped``.
     """
     found = _scan_file(path)
     result = Recovered(
@@ -127,12 +134,19 @@ def rebuild(path: Path, out: Path) -> Recovered:
         for _, messages in found.data:
             for log_ns, pub_ns, cid, data in messages:
                 if cid not in ids:
-                    ids[cid] = _add_channel(path, mcap, found, cid)
+                    try:
+                        ids[cid] = _add_channel(path, mcap, found, cid)
+                    except BagError as exc:  # this channel only: keep every other topic
+                        ids[cid] = None
+                        why = str(exc).removeprefix(f"{path}: ")
+                        result.unusable[found.channels[cid].topic] = why
                 new = ids[cid]
                 if new is None:
-                    result.lost["(no channel record)"] = (
-                        result.lost.get("(no channel record)", 0) + 1
-                    )
+                    channel = found.channels.get(cid)
+                    name = channel.topic if channel else "(no channel record)"
+                    result.lost[name] = result.lost.get(name, 0) + 1
+                    if channel:
+                        result.dropped[name] = result.dropped.get(name, 0) + 1
                     continue
                 mcap.write(new, data, log_ns, pub_ns)
                 topic = found.channels[cid].topic
