@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import struct
 from types import SimpleNamespace
+from typing import Any
 
 import pytest
 
@@ -60,3 +61,36 @@ def test_argument_parsing() -> None:
         play._remap("/a=/b")
     args = play.parser().parse_args(["bag", "--clock"])
     assert args.clock == 100.0
+
+
+def _lz4_chunk(raw: bytes, declared_size: int, cut: int = 0) -> tuple[bytes, Any]:
+    """A buffer holding just one lz4 chunk's data, and its head (no CRC to fall back on)."""
+    import lz4.frame
+
+    from leveling_controller.bag.scan import ChunkHead
+
+    data = lz4.frame.compress(raw)
+    data = data[: len(data) - cut]
+    return data, ChunkHead(0, len(data), 0, 0, declared_size, 0, "lz4", 0, len(data))
+
+
+def test_lz4_chunk_output_is_bounded_by_its_declared_size() -> None:
+    import tracemalloc
+
+    from leveling_controller.bag.scan import ChunkDamage, chunk_records
+
+    raw = bytes(range(256)) * 40
+    assert chunk_records(*_lz4_chunk(raw, len(raw))) == raw
+    with pytest.raises(ChunkDamage, match="decompresses to"):
+        chunk_records(*_lz4_chunk(raw, len(raw) + 1))  # less than declared
+    with pytest.raises(ChunkDamage):
+        chunk_records(*_lz4_chunk(raw, len(raw), cut=7))  # a frame cut short
+    bomb = _lz4_chunk(bytes(64 << 20), 1000)  # 64 MiB of zeros declared as 1000 bytes
+    tracemalloc.start()
+    try:
+        with pytest.raises(ChunkDamage, match="more than 1000 bytes"):
+            chunk_records(*bomb)
+        peak_bytes = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak_bytes < 4 << 20  # never decompressed whole

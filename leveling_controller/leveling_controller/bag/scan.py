@@ -99,9 +99,7 @@ def chunk_records(buf: Any, head: ChunkHead) -> bytes:
                 data, max_output_size=head.uncompressed_size
             )
         elif head.compression == "lz4":
-            import lz4.frame
-
-            records = lz4.frame.decompress(data)
+            records = _lz4_records(data, head.uncompressed_size)
         else:
             raise ChunkDamage(f"has unknown compression {head.compression!r}")
     except ChunkDamage:
@@ -112,6 +110,26 @@ def chunk_records(buf: Any, head: ChunkHead) -> bytes:
         raise ChunkDamage(f"decompresses to {len(records)} bytes, not {head.uncompressed_size}")
     if head.crc and zlib.crc32(records) != head.crc:
         raise ChunkDamage("fails its CRC")
+    return records
+
+
+def _lz4_records(data: bytes, size: int) -> bytes:
+    """One lz4 frame decompressed to at most ``size`` bytes (a damaged frame or size field
+    must not make a reader allocate what the frame claims).
+
+    Raises:
+        ChunkDamage: The frame holds more than ``size`` bytes, is cut short, or is followed
+            by other bytes.
+    """
+    import lz4.frame
+
+    decompressor = lz4.frame.LZ4FrameDecompressor()
+    records: bytes = decompressor.decompress(data, max_length=size)
+    if not decompressor.eof:
+        more = not decompressor.needs_input  # stopped at the bound with output to come
+        raise ChunkDamage(f"decompresses to more than {size} bytes" if more else "is cut short")
+    if decompressor.unused_data:
+        raise ChunkDamage(f"has {len(decompressor.unused_data)} bytes after its lz4 frame")
     return records
 
 
