@@ -7,6 +7,7 @@ dashboard; they are stopped at the end whatever happens, and every wait is bound
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -34,18 +35,27 @@ def _start(args: list[str], log: Path) -> subprocess.Popen:
         )
 
 
+def _killpg(pgid: int, sig: signal.Signals) -> None:
+    with contextlib.suppress(ProcessLookupError):  # the group is empty already
+        os.killpg(pgid, sig)
+
+
 def _stop(procs: list[subprocess.Popen]) -> None:
-    """SIGTERM each process group we started (worker nannies have children), then SIGKILL."""
+    """SIGTERM each process group we started (worker nannies have children), then SIGKILL.
+
+    Every group is signalled, also one whose leader has exited: its children may live on.
+    """
     for p in reversed(procs):
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGTERM)
+        _killpg(p.pid, signal.SIGTERM)
     deadline = time.monotonic() + 15.0
     for p in procs:
         try:
             p.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
+            _killpg(p.pid, signal.SIGKILL)
             p.wait(timeout=5.0)
+    for p in procs:  # whatever is left in a group once its leader is gone
+        _killpg(p.pid, signal.SIGKILL)
 
 
 @pytest.fixture
@@ -125,3 +135,35 @@ def test_a_study_on_a_dask_cluster_equals_the_local_run(tmp_path: Path, cluster)
     local = study.run_study(tmp_path / "local", spec, seed=4, jobs=1)
     assert remote["complete"] and len(remote["conditions"]) == 2
     assert remote["conditions"] == local["conditions"]
+
+
+def _alive(pid: int) -> bool:
+    """Whether pid runs (a zombie nobody reaps has stopped running)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_stop_ends_a_group_whose_leader_has_already_exited(tmp_path: Path) -> None:
+    pid_file = tmp_path / "child.pid"
+    stubborn = "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); time.sleep(60)"
+    leader_code = (
+        "import subprocess, sys; "
+        f"p = subprocess.Popen([sys.executable, '-c', {stubborn!r}]); "
+        f"open({str(pid_file)!r}, 'w').write(str(p.pid))"
+    )
+    leader = subprocess.Popen([sys.executable, "-c", leader_code], start_new_session=True)
+    leader.wait(timeout=30)  # gone; its child lives on in the group
+    child = int(pid_file.read_text())
+    try:
+        assert _alive(child)
+        _stop([leader])
+        deadline = time.monotonic() + 5.0
+        while _alive(child) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(child)
+    finally:
+        if _alive(child):
+            os.kill(child, signal.SIGKILL)
