@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from leveling_common.validation import non_negative_finite, positive_finite
+from leveling_common.validation import all_finite, non_negative_finite, positive_finite
 
 # Samples closer than this to the output grid count as on it (float time stamps).
 _TIME_TOL_S = 1e-6
@@ -44,11 +44,7 @@ class InclinometerParams:
     half_width_m: float = 0.3
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            values = v if isinstance(v, tuple) else (v,)
-            if not all(isinstance(x, int | float) and math.isfinite(x) for x in values):
-                raise ValueError(f"{f.name} must hold finite numbers, got {v!r}")
+        all_finite(self)
         positive_finite(self, "rate_hz", "lowpass_hz", "range_deg", "gravity_m_s2")
         positive_finite(self, "half_length_m", "half_width_m")
         non_negative_finite(self, "noise_std_deg", "resolution_deg")

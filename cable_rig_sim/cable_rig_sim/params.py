@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from leveling_common.validation import non_negative_finite, positive_finite
+from leveling_common.validation import all_finite, non_negative_finite, positive_finite
 
 # Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
 Weight = tuple[float, float, float, float]
@@ -55,8 +55,7 @@ class RigParams:
     wind_force_std_n: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            _check_finite(f.name, getattr(self, f.name))
+        all_finite(self)
         positive_finite(self, "half_length_m", "half_width_m", "leg_rest_length_m")
         positive_finite(self, "leg_stiffness_n_per_m", "payload_mass_kg", "rope_length_m")
         positive_finite(self, "gravity_m_s2", "unit_stroke_m", "unit_speed_limit_mps")
@@ -123,17 +122,3 @@ class RigParams:
         """Height of the hook above the table with both units at 0 and rigid legs."""
         s = self.leg_rest_length_m**2 - self.half_diagonal_m**2
         return math.sqrt(s) if s > 0 else math.nan
-
-
-def _check_finite(name: str, value: object) -> None:
-    flat: list[object] = []
-    stack = [value]
-    while stack:
-        v = stack.pop()
-        if isinstance(v, tuple | list):
-            stack.extend(v)
-        elif v is not None:
-            flat.append(v)
-    for v in flat:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ValueError(f"{name} must hold finite numbers, got {value!r}")

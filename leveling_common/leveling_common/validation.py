@@ -7,6 +7,7 @@ say so, so the same mistake reads the same everywhere.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -51,3 +52,19 @@ def non_negative_finite(config: object, *names: str) -> None:
         value = number(name, getattr(config, name))
         if not (math.isfinite(value) and value >= 0.0):
             raise ValueError(f"{name} must be a non-negative finite number, got {value}")
+
+
+def all_finite(config: object) -> None:
+    """Every field of the dataclass ``config`` holds finite numbers only (in nested tuples
+    and lists too; a None field is unset and passes)."""
+    for f in dataclasses.fields(config):  # type: ignore[arg-type]  # any dataclass instance
+        value = getattr(config, f.name)
+        stack = [value]
+        while stack:
+            v = stack.pop()
+            if isinstance(v, tuple | list):
+                stack.extend(v)
+            elif v is not None and (
+                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            ):
+                raise ValueError(f"{f.name} must hold finite numbers, got {value!r}")

@@ -11,6 +11,7 @@ import pytest
 from leveling_common import interface as wire
 from leveling_common.ownership import CommandOwnership
 from leveling_common.validation import (
+    all_finite,
     distinct_names,
     finite,
     non_negative_finite,
@@ -87,6 +88,14 @@ def test_distinct_names() -> None:
     for bad in (("a",), ("a", "a"), ("a", "")):
         with pytest.raises(ValueError, match=r"names must be 2 different names, got"):
             distinct_names(Joints(bad), "names", 2)
+
+
+def test_all_finite_looks_into_nested_values_and_lets_unset_ones_pass() -> None:
+    all_finite(Config(a=((1.0, 2), [3.0]), b=None))
+    for bad in (((1.0, math.nan),), [(0.0,), (math.inf,)], True, "1"):
+        with pytest.raises(ValueError) as info:
+            all_finite(Config(b=bad))
+        assert str(info.value) == f"b must hold finite numbers, got {bad!r}"
 
 
 def test_checks_pass_good_values() -> None:
