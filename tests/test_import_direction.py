@@ -67,12 +67,14 @@ def test_the_controller_imports_nothing_from_training_evaluation_or_operations(
     assert not bad, f"{module} imports {sorted(bad)}"
 
 
-def test_the_bag_library_imports_nothing_of_the_project() -> None:
+def test_the_bag_library_imports_nothing_of_the_project_but_its_base_layer() -> None:
+    # leveling_common (stop signals) sits below everything and depends on nothing else.
+    allowed = ("leveling_controller.bag", "leveling_common")
     for path in sources(CONTROLLER / "bag"):
         bad = {
             name
             for name in imported_modules(path)
-            if name.split(".")[0] in PROJECT and not name.startswith("leveling_controller.bag")
+            if name.split(".")[0] in PROJECT and not name.startswith(allowed)
         }
         assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
 

@@ -31,7 +31,7 @@ from angle_sensor_sim.model import (
 )
 from leveling_common import interface as wire
 from leveling_common import params as ros
-from leveling_common.node_main import run_node
+from leveling_common.node_main import NodeSpec
 
 # The status name of a sensor started without a namespace.
 STATUS_NAME = wire.status_name(f"/{wire.SENSOR_NODE}", wire.SENSOR_STATUS)
@@ -178,15 +178,5 @@ class AngleSensorSimNode(Node):
         self.get_logger().info(f"inclinometer parameters: {self._model.params}")
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``angle-sensor-sim``; standard ``--ros-args`` are honoured.
-
-    Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when a parameter is bad.
-    """
-    run_node(
-        "angle_sensor_sim", AngleSensorSimNode, (TypeError, ValueError, ParameterException), args
-    )
-
-
-if __name__ == "__main__":
-    main()
+# Started by ``angle-sensor-sim`` (angle_sensor_sim.main): a bad parameter is one line, exit 2.
+NODE_SPEC = NodeSpec(AngleSensorSimNode, (TypeError, ValueError, ParameterException))

@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import sys
 import threading
+import time
 from collections.abc import Collection
 from typing import Any
 
@@ -44,13 +45,14 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from cable_rig_sim import ros_params
+from cable_rig_sim.pacing import PaceMeter
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.physics import CableRig
 from cable_rig_sim.ros_params import PAYLOAD_FIELDS, RIG_NAMES, RIG_SPECS, RigNodeConfig
 from cable_rig_sim.statics import StaticsError
 from leveling_common import interface as wire
 from leveling_common import params as ros
-from leveling_common.node_main import run_node
+from leveling_common.node_main import NodeSpec
 from leveling_common.ownership import CommandOwnership
 from leveling_common.sender import create_sender_subscription
 
@@ -103,6 +105,7 @@ class CableRigSimNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._stepping = MutuallyExclusiveCallbackGroup()
+        self._pace = PaceMeter(self.config.real_time_factor)
         self._timer: Timer | None = None
         if self.config.wall_timer:
             self._start_timer()
@@ -193,6 +196,9 @@ class CableRigSimNode(Node):
             if self._pending_reset and level == _OK:
                 level = _WARN
                 message = f"changed {sorted(self._pending_reset)}: call {self._reset_name} to apply"
+            pace = self._pace
+            if pace.behind and level == _OK and self._timer is not None:
+                level, message = _WARN, _behind_message(pace)
             values = {
                 "sim_time_s": f"{t_s:.3f}",
                 "unit_pos_m": _fmt(rig.unit_pos_m),
@@ -202,6 +208,13 @@ class CableRigSimNode(Node):
                 "cog_offset_m": _fmt(rig.cog_offset_m),
                 "added_weights": str(len(rig.params.added_weights)),
                 "mode_frequencies_hz": _fmt(rig.mode_frequencies_hz),
+                "real_time_factor_requested": f"{pace.requested:g}",
+                # Only the wall timer has a pace to keep: a runner calling advance has none.
+                "real_time_factor_achieved": (
+                    f"{pace.achieved:.3g}"
+                    if pace.achieved is not None and self._timer is not None
+                    else "-"
+                ),
                 **{f"commands_{k}": str(v) for k, v in self._counts.items()},
                 "commands_malformed": str(self._commands.malformed),
                 "command_publishers": str(self._commands.get_publisher_count()),
@@ -379,8 +392,18 @@ class CableRigSimNode(Node):
         )
 
     def _start_timer(self) -> None:
-        period_s = self._dt_s / float(self.get_parameter("real_time_factor").value)
-        self._timer = self.create_timer(period_s, self.advance, callback_group=self._stepping)
+        factor = float(self.get_parameter("real_time_factor").value)
+        self._pace.restart(factor)
+        self._timer = self.create_timer(
+            self._dt_s / factor, self._on_timer, callback_group=self._stepping
+        )
+
+    def _on_timer(self) -> None:
+        """One wall-timer step, and the pace it keeps (warned about, at most every 10 s)."""
+        self.advance()
+        self._pace.record(time.monotonic(), self.sim_time_s)
+        if self._pace.behind:
+            self.get_logger().warning(_behind_message(self._pace), throttle_duration_sec=10.0)
 
 
 def _payload_changes(names: Collection[str], new: RigParams) -> dict[str, Any]:
@@ -397,6 +420,13 @@ def _payload_changes(names: Collection[str], new: RigParams) -> dict[str, Any]:
     return changed
 
 
+def _behind_message(pace: PaceMeter) -> str:
+    return (
+        f"real-time factor {pace.achieved:.3g}, asked for {pace.requested:g}: "
+        "this machine cannot step the rig faster"
+    )
+
+
 def _why(error: Exception) -> str:
     """The error's message, or its type when it has none (a bare MemoryError)."""
     return str(error) or type(error).__name__
@@ -406,23 +436,13 @@ def _fmt(values: Any) -> str:
     return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``cable-rig-sim``; standard ``--ros-args`` are honoured.
-
-    Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when a parameter is bad.
-    Two threads: the wall timer steps while parameter changes and resets are worked out;
+def _executor() -> MultiThreadedExecutor:
+    """Two threads: the wall timer steps while parameter changes and resets are worked out;
     a 1 ms interpreter switch interval (5 ms by default) lets the timer thread in quickly
-    while the other one computes.
-    """
+    while the other one computes."""
     sys.setswitchinterval(0.001)
-    run_node(
-        "cable_rig_sim",
-        CableRigSimNode,
-        (*_BUILD_ERRORS, TypeError, ParameterException),
-        args,
-        executor=lambda: MultiThreadedExecutor(num_threads=2),
-    )
+    return MultiThreadedExecutor(num_threads=2)
 
 
-if __name__ == "__main__":
-    main()
+# Started by ``cable-rig-sim`` (cable_rig_sim.main): a bad parameter is one line and exit 2.
+NODE_SPEC = NodeSpec(CableRigSimNode, (*_BUILD_ERRORS, TypeError, ParameterException), _executor)

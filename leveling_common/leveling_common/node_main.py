@@ -3,89 +3,196 @@
 rclpy's own signal handlers shut the context down while callbacks may still be running, so
 a node stopped by Ctrl-C or SIGTERM now and then exits 1 with "publisher's context is
 invalid" or a failed wait set (ros-environment.md). Here rclpy installs no handlers; ours
-only trigger a guard condition, the executor returns from its wait, and the node is
-destroyed and the context shut down in that order, with nothing left running.
+(``StopSignals``) record the signal, the executor is woken, and the node is destroyed and
+the context shut down in that order, with nothing left running.
+
+Two rclpy traps shape the spin loop (``spin_until_stopped``):
+
+- ``Executor.spin_until_future_complete`` adds a done callback to its future on every
+  iteration (rclpy 7.1.6, ros2/rclpy#1371): spun for a node's whole life it grows without
+  bound, 0.2 GB per node per hour here. ``spin_once()`` without a timeout keeps nothing
+  (and, unlike ``spin_once(timeout)``, builds no timer per call).
+- Python runs a signal handler only when the main thread is back in Python, and the
+  executor's wait returns only when an entity is ready: on simulated time with no /clock
+  nothing ever is. So the C-level wake-up fd (``signal.set_wakeup_fd``) is read by a thread
+  that triggers a guard condition, which ends the wait at once, in every state.
 
 Exit codes: 0 after SIGINT or SIGTERM (or an external shutdown), 2 with one line on stderr
 when the node cannot start (bad ``--ros-args``, a bad parameter, an unusable model file);
 anything else is a bug, and Python's own 1 with its traceback says so.
-
-The bag tools (``leveling_controller.bag``) keep their own handling of the same kind: the
-bag library imports nothing of the project, so it cannot use this module.
 """
 
 from __future__ import annotations
 
+import importlib
+import os
 import signal
+import socket
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from types import TracebackType
 from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
     from rclpy.executors import Executor
+    from rclpy.guard_condition import GuardCondition
     from rclpy.node import Node
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def run_node(
-    prog: str,
-    make_node: Callable[[], Node],
-    startup_errors: tuple[type[BaseException], ...],
-    args: list[str] | None = None,
-    executor: Callable[[], Executor] | None = None,
-) -> None:
-    """Start the node ``make_node`` builds, spin it until a stop signal, stop it; exits.
+@dataclass(frozen=True)
+class NodeSpec:
+    """What ``run_node`` needs of a node module (its ``NODE_SPEC``).
+
+    Attributes:
+        make_node: builds the node (after rclpy.init, in the global context).
+        startup_errors: what ``make_node`` raises for bad parameters or files: one line, 2.
+        make_executor: builds the executor (default: single-threaded).
+    """
+
+    make_node: Callable[[], Node]
+    startup_errors: tuple[type[BaseException], ...]
+    make_executor: Callable[[], Executor] | None = None
+
+
+class StopSignals:
+    """SIGINT and SIGTERM, caught from ``__enter__`` to ``__exit__``, in three stages.
+
+    1. Until ``defer()``: nothing exists that needs stopping (imports, argument parsing,
+       reading a bag), so a signal ends the process at once, exit code 0. Raising inside
+       an import instead is not safe: rclpy turns it into an ImportError with a traceback.
+    2. From ``defer()`` (call it right before ``rclpy.init``): a signal is recorded in
+       ``requested`` and start-up runs on; check ``requested`` before doing more.
+    3. In ``with waking(node)``: a signal also triggers a guard condition of ``node``, so an
+       executor waiting on that node returns at once, whatever else is or is not ready.
+
+    Later signals, while stopping, are recorded and otherwise ignored: no traceback.
+    """
+
+    def __init__(self) -> None:
+        self.requested: list[int] = []
+        self._deferred = False
+        self._guard: GuardCondition | None = None
+        self._lock = threading.Lock()  # the guard is never triggered while it is dropped
+        self._reader, self._writer = socket.socketpair()
+        self._writer.setblocking(False)  # set_wakeup_fd needs a non-blocking fd
+        self._previous: dict[int, object] = {}
+        self._previous_fd = -1
+        self._thread = threading.Thread(target=self._forward, name="stop-signals", daemon=True)
+
+    def __enter__(self) -> StopSignals:
+        self._thread.start()
+        self._previous_fd = signal.set_wakeup_fd(self._writer.fileno(), warn_on_full_buffer=False)
+        self._previous = {s: signal.signal(s, self._on_signal) for s in STOP_SIGNALS}
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        signal.set_wakeup_fd(self._previous_fd)
+        self._writer.close()  # the reader sees end-of-file: the thread ends
+        self._thread.join(timeout=1.0)
+        self._reader.close()
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)  # type: ignore[arg-type]
+
+    def defer(self) -> None:
+        """Stage 2: from now a signal is only recorded (something will need an orderly stop)."""
+        self._deferred = True
+
+    @contextmanager
+    def waking(self, node: Node) -> Iterator[None]:
+        """Stage 3, for the ``with`` block: a signal also triggers a guard condition of ``node``.
+
+        The guard is dropped at the block's end, before ``node`` may be destroyed: a late
+        signal must not trigger a destroyed guard.
+        """
+        self._deferred = True
+        guard = node.create_guard_condition(lambda: None)
+        with self._lock:
+            self._guard = guard
+        if self.requested:
+            guard.trigger()
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._guard = None
+            node.destroy_guard_condition(guard)
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        if not self._deferred:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)  # stage 1: nothing to stop, nothing to lose
+        self.requested.append(signum)
+
+    def _forward(self) -> None:
+        """Thread: each byte of the wake-up fd is a signal; wake the executor's wait."""
+        while self._reader.recv(64):
+            with self._lock:
+                if self._guard is not None:
+                    self._guard.trigger()  # rcl guard conditions: any thread may trigger
+
+
+def spin_until_stopped(executor: Executor, stop: StopSignals) -> None:
+    """Spin ``executor`` until a stop signal (inside ``stop.waking``) or an external shutdown."""
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        while not stop.requested:
+            executor.spin_once()
+    except ExternalShutdownException:
+        pass
+
+
+def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None:
+    """Start the node ``node_module.NODE_SPEC`` builds, spin it until a stop signal; exits.
+
+    The node's module is imported here, after the stop signals are caught: the entry script
+    stays light (no rclpy, no numpy), so a signal during the imports ends the process too.
 
     Args:
         prog: the executable's name, first word of every error line.
-        make_node: builds the node (after rclpy.init, in the global context).
-        startup_errors: what ``make_node`` raises for bad parameters or files: one line, 2.
+        node_module: dotted name of the module holding ``NODE_SPEC`` (a ``NodeSpec``).
         args: command line (default ``sys.argv``); ``--ros-args`` are honoured.
-        executor: builds the executor (default: single-threaded).
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.task import Future
+    with StopSignals() as stop:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
 
-    requested: list[int] = []
-    wake: list[Callable[[], None]] = []
-
-    def on_signal(signum: int, _frame: object) -> None:
-        requested.append(signum)
-        for trigger in wake:
-            trigger()
-
-    previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
-    try:
+        spec = importlib.import_module(node_module).NODE_SPEC
+        if not isinstance(spec, NodeSpec):
+            raise TypeError(f"{node_module}.NODE_SPEC is not a NodeSpec")
+        stop.defer()
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         except Exception as error:  # rcl's own error type is private: bad --ros-args
             _fail(prog, f"cannot start: {error}")
         node = None
-        spinner = executor() if executor is not None else SingleThreadedExecutor()
+        make_executor = spec.make_executor or SingleThreadedExecutor
+        spinner = make_executor()
         try:
             try:
-                node = make_node()
-            except startup_errors as error:
+                node = spec.make_node()
+            except spec.startup_errors as error:
                 _fail(prog, str(error) or type(error).__name__)
-            stop: Future = Future()
-            guard = node.create_guard_condition(lambda: stop.set_result(True))
-            wake.append(guard.trigger)
             spinner.add_node(node)
-            if not requested:  # a signal during construction: stop without spinning
-                spinner.spin_until_future_complete(stop)
-        except ExternalShutdownException:
-            pass
+            with stop.waking(node):
+                spin_until_stopped(spinner, stop)
         finally:
             spinner.shutdown()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
     sys.exit(0)
 
 

@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool
 
 from leveling_common import interface as wire
 from leveling_common import params as ros
-from leveling_common.node_main import run_node
+from leveling_common.node_main import NodeSpec
 from leveling_common.validation import distinct_names, positive_finite
 from leveling_controller.policy import (
     NETWORKS,
@@ -338,19 +338,8 @@ def _fmt(values: Any) -> str:
     return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``leveling-controller``; standard ``--ros-args`` are honoured.
-
-    Exits 0 on SIGINT or SIGTERM, 2 with a one-line reason on stderr when the model or a
-    parameter is bad.
-    """
-    run_node(
-        "leveling_controller",
-        LevelingControllerNode,
-        (ModelFileError, TypeError, ValueError, ParameterException),
-        args,
-    )
-
-
-if __name__ == "__main__":
-    main()
+# Started by ``leveling-controller`` (leveling_controller.main): a bad model or parameter is
+# one line and exit code 2.
+NODE_SPEC = NodeSpec(
+    LevelingControllerNode, (ModelFileError, TypeError, ValueError, ParameterException)
+)

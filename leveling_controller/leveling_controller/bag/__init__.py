@@ -1,6 +1,7 @@
 """rosbag2-compatible MCAP bags: reading, writing, recording, playing and recovering.
 
-A library of its own: it imports nothing else of the project, so any ROS 2 Python code can
+A library of its own: it imports nothing else of the project but the base layer's stop
+signals (``leveling_common.node_main``, for the command lines), so any ROS 2 Python code can
 use it. rclpy is imported only where a function needs it (recording, playing, decoding).
 Recovery is the `recover` module (`bag-recover`).
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
@@ -239,34 +238,39 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _play(argv: list[str]) -> int:
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from leveling_common.node_main import StopSignals
 
     args = parser().parse_args(without_ros_args("bag-play", argv))
-    stop: list[int] = []
     skipped: list[Damage] = []
-    with BagReader(args.bag, on_damage=skipped.append if args.skip_damaged else None) as bag:
+    count = 0
+    on_damage = skipped.append if args.skip_damaged else None
+    with StopSignals() as stop, BagReader(args.bag, on_damage=on_damage) as bag:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
         _survey(bag, args, skipped)
-        signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum))
-        signal.signal(signal.SIGTERM, lambda signum, _frame: stop.append(signum))
+        stop.defer()
         rclpy.init(args=["bag-play", *argv], signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node("bag_player")
         try:
-            player = Player(
-                node,
-                bag,
-                rate=args.rate,
-                topics=args.topics,
-                start_offset_s=args.start_offset,
-                remap=dict(args.remap),
-                clock_hz=args.clock,
-                loop=args.loop,
-                max_gap_s=args.max_gap,
-            )
-            player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop))
-            count = player.play(lambda: bool(stop))
+            node = rclpy.create_node("bag_player")
+            try:
+                player = Player(
+                    node,
+                    bag,
+                    rate=args.rate,
+                    topics=args.topics,
+                    start_offset_s=args.start_offset,
+                    remap=dict(args.remap),
+                    clock_hz=args.clock,
+                    loop=args.loop,
+                    max_gap_s=args.max_gap,
+                )
+                # The player sleeps in short slices: it sees a signal between two messages.
+                player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop.requested))
+                count = player.play(lambda: bool(stop.requested))
+            finally:
+                node.destroy_node()
         finally:
-            node.destroy_node()
             rclpy.try_shutdown()
     print(f"bag-play: published {count} messages from {args.bag}", file=sys.stderr)
     return 0

@@ -3,14 +3,14 @@
 `Recorder` is the core and runs in any process: give it a node and an open `BagWriter`,
 call `poll_topics()` now and then (new topics, QoS changes) and spin the node. `main` is
 the command line around it: a graph poll every second, a chunk flush every 0.25 s, a
-progress line, and SIGINT/SIGTERM finalising the bag.
+progress line, and SIGINT/SIGTERM finalising the bag (leveling_common.node_main's stop
+signals: they wake the executor in any state, and the spin keeps nothing per message).
 """
 
 from __future__ import annotations
 
 import argparse
 import re
-import signal
 import struct
 import sys
 import time
@@ -30,7 +30,8 @@ if TYPE_CHECKING:
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
     from rclpy.subscription import Subscription
-    from rclpy.task import Future
+
+    from leveling_common.node_main import StopSignals
 
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
 
@@ -209,20 +210,22 @@ def progress_line(writer: BagWriter, elapsed_s: float, rate_hz: float) -> str:
 def run(
     executor: Executor,
     recorder: Recorder,
-    stop: Future,
+    stop: StopSignals,
     *,
     poll_interval_s: float = 1.0,
     flush_interval_s: float = 0.25,
     progress: Callable[[str], None] | None = None,
     progress_interval_s: float = 1.0,
 ) -> None:
-    """Spin until the rclpy Future ``stop`` is done: poll the graph, flush chunks, show progress.
+    """Spin until a stop signal (inside ``stop.waking``): poll the graph, flush chunks, show progress.
 
     The periodic work runs in steady-clock timers on the recorder's node (sim time never
     stalls them), so the executor spins without a timeout: rclpy's spin_once(timeout)
     builds a timer per call, which halves the message rate.
     """
     from rclpy.clock import Clock, ClockType
+
+    from leveling_common.node_main import spin_until_stopped
 
     node = recorder.node
     steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -244,7 +247,7 @@ def run(
         timers.append(node.create_timer(progress_interval_s, report, clock=steady))
     recorder.poll_topics()
     try:
-        executor.spin_until_future_complete(stop)
+        spin_until_stopped(executor, stop)
     finally:
         for timer in timers:
             node.destroy_timer(timer)
@@ -298,8 +301,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _record(argv: list[str]) -> int:
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from leveling_common.node_main import StopSignals
 
     args = parser().parse_args(without_ros_args("bag-record", argv))
     if args.all and (args.topics or args.regex):
@@ -312,23 +314,29 @@ def _record(argv: list[str]) -> int:
         max_bag_size=args.max_bag_size,
         max_bag_duration_s=args.max_bag_duration,
     )
-    rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        # The recorder has no parameters; fewer entities make every executor wait cheaper.
-        node = rclpy.create_node("bag_recorder", start_parameter_services=False)
+    with StopSignals() as stop:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        stop.defer()  # a signal from here on gives a finished (maybe empty) bag
+        rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
         try:
-            _record_with(node, writer, args)
+            # The recorder has no parameters; fewer entities make every executor wait cheaper.
+            node = rclpy.create_node("bag_recorder", start_parameter_services=False)
+            try:
+                _record_with(node, writer, args, stop)
+            finally:
+                node.destroy_node()
         finally:
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
+            rclpy.try_shutdown()
     print(f"bag-record: wrote {out} ({sum(writer.counts.values())} messages)", file=sys.stderr)
     return 0
 
 
-def _record_with(node: Node, writer: BagWriter, args: argparse.Namespace) -> None:
+def _record_with(
+    node: Node, writer: BagWriter, args: argparse.Namespace, stop: StopSignals
+) -> None:
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.task import Future
 
     recorder = Recorder(
         node,
@@ -338,27 +346,22 @@ def _record_with(node: Node, writer: BagWriter, args: argparse.Namespace) -> Non
         exclude=args.exclude,
         depth=args.qos_depth,
     )
-    stop = Future()
-    stopper = node.create_guard_condition(lambda: stop.set_result(True))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    # Our own handlers only trigger a guard condition: no exception lands inside a write.
-    signal.signal(signal.SIGINT, lambda _signum, _frame: stopper.trigger())
-    signal.signal(signal.SIGTERM, lambda _signum, _frame: stopper.trigger())
-    writer.open()
     tty = sys.stderr.isatty()
     show = None if args.no_progress else _progress_printer(tty)
     try:
-        run(
-            executor,
-            recorder,
-            stop,
-            poll_interval_s=args.poll_interval,
-            progress=show,
-            progress_interval_s=1.0 if tty else 10.0,
-        )
-    except KeyboardInterrupt:
-        pass
+        writer.open()
+        # A signal only ends the spin: no exception lands inside a write.
+        with stop.waking(node):
+            run(
+                executor,
+                recorder,
+                stop,
+                poll_interval_s=args.poll_interval,
+                progress=show,
+                progress_interval_s=1.0 if tty else 10.0,
+            )
     finally:
         # A write error (a full disk) ends the spin as a BagError; close() then closes the
         # file as it is and raises the one line that names the file, the cause and the fix.
