@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # Every folder with a package.xml is a ROS package (colcon finds the same ones).
 ROS_PACKAGES := $(patsubst %/package.xml,%,$(wildcard */package.xml))
 
-.PHONY: venv test test-fast lint demo bench results clean
+.PHONY: venv test test-fast lint demo bench soak results clean
 
 venv: $(STAMP)
 
@@ -40,6 +40,11 @@ demo: venv
 # One BLAS thread: the speed targets are per core.
 bench: venv
 	OPENBLAS_NUM_THREADS=1 $(PY) -m tests.benchmarks $(BENCH)
+
+# The stack and a recorder for 30 minutes with payload changes, enable cycles and restarts:
+# memory, CPU, real-time factor, latency and the bag's completeness (docs/soak.md).
+soak: venv
+	$(PY) -m tests.soak $(SOAK_ARGS)
 
 # The paper's protocol, the payload sweep, the powered study and docs/results.md. The study
 # resumes from out/study (docs/study.md); a change of the simulating code or the model reruns

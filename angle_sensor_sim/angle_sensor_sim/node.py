@@ -91,6 +91,7 @@ class AngleSensorSimNode(Node):
         ros.declare(self, SensorNodeConfig)
         self._model = self._build()
         self._published = 0
+        self._received = 0  # rig/imu messages
         self._failed = 0  # samples the model could not process (dropped)
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.SENSOR_STATUS)
         self._pub = self.create_publisher(Vector3Stamped, wire.INCLINATION, qos_profile_sensor_data)
@@ -105,7 +106,15 @@ class AngleSensorSimNode(Node):
         """The inclinometer model in use."""
         return self._model
 
+    def destroy_node(self) -> None:
+        self.get_logger().info(
+            f"stopping: {self._received} received, {self._published} published "
+            "(rig/imu samples in, inclination samples out)"
+        )
+        super().destroy_node()
+
     def _on_imu(self, msg: Imu) -> None:
+        self._received += 1
         t_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         acc = msg.linear_acceleration
         try:

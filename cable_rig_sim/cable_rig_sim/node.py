@@ -85,17 +85,22 @@ class CableRigSimNode(Node):
         self._clock_offset_s = 0.0  # keeps /clock monotonic across rig/reset
         self._pending_reset: set[str] = set()
         self._counts = {"accepted": 0, "clamped": 0, "rejected": 0, "foreign": 0}
+        self._steps = 0  # each published rig/imu, rig/true_inclination, joint_states, clock
         self._owner = CommandOwnership(self.config.command_owner_timeout_s)
         self._last_event = (_OK, "running")
         self._next_diag_s = 0.0
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.RIG_STATUS)
 
-        self._imu_pub = self.create_publisher(Imu, wire.IMU, 10)
-        self._tilt_pub = self.create_publisher(Vector3Stamped, wire.TRUE_INCLINATION, 10)
-        self._joint_pub = self.create_publisher(JointState, wire.JOINT_STATES, 10)
+        self._imu_pub = self.create_publisher(Imu, wire.IMU, wire.STREAM_DEPTH)
+        self._tilt_pub = self.create_publisher(
+            Vector3Stamped, wire.TRUE_INCLINATION, wire.STREAM_DEPTH
+        )
+        self._joint_pub = self.create_publisher(JointState, wire.JOINT_STATES, wire.STREAM_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
         self._clock_pub = (
-            self.create_publisher(Clock, wire.CLOCK, 10) if self.config.publish_clock else None
+            self.create_publisher(Clock, wire.CLOCK, wire.STREAM_DEPTH)
+            if self.config.publish_clock
+            else None
         )
         self._commands = create_sender_subscription(
             self, Float64MultiArray, wire.POSITION_COMMANDS, 10, self._on_command
@@ -137,6 +142,7 @@ class CableRigSimNode(Node):
             if self._catch_up is not None:
                 self._catch_up.append((dt_s, self._rig.target_pos_m))
             self._rig.step(dt_s)
+            self._steps += 1
             t_s = self.sim_time_s
             now = stamp_from_seconds(t_s) if self._clock_pub else self.get_clock().now().to_msg()
             if self._clock_pub is not None:
@@ -147,6 +153,11 @@ class CableRigSimNode(Node):
                 self._publish_diagnostics()
 
     def destroy_node(self) -> None:
+        # What it did, for an operator or a soak test to check the bag against.
+        self.get_logger().info(
+            f"stopping: {self._steps} steps published, {self.sim_time_s:.3f} s simulated, "
+            f"{sum(self._counts.values())} commands received"
+        )
         self.remove_waitable(self._commands)
         self._commands.destroy()
         super().destroy_node()

@@ -17,6 +17,11 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 # Topics (relative to the node's namespace).
+# Keep-last depth of the reliable streams (rig state, clock, commands, output). A reliable
+# writer drops what its history no longer holds: 10 deep is 5 ms at 20x real time, less
+# than a recorder waits for a core on a busy machine (the soak test lost 1 % that way).
+STREAM_DEPTH = 1000
+
 IMU = "rig/imu"
 TRUE_INCLINATION = "rig/true_inclination"
 JOINT_STATES = "rig/joint_states"

@@ -101,7 +101,10 @@ class StopSignals:
         self._thread.join(timeout=1.0)
         self._reader.close()
         for s, handler in self._previous.items():
-            signal.signal(s, handler)  # type: ignore[arg-type]
+            # Asked to stop, the program ends right after this block: a later signal must
+            # not kill it halfway through its exit (Python's default for SIGINT is a
+            # traceback). Otherwise (an error, a normal end, a test) the old handlers return.
+            signal.signal(s, signal.SIG_IGN if self.requested else handler)  # type: ignore[arg-type]
 
     def defer(self) -> None:
         """Stage 2: from now a signal is only recorded (something will need an orderly stop)."""

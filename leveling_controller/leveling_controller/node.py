@@ -177,13 +177,16 @@ class LevelingControllerNode(Node):
         self._joint_time_s = -math.inf
         self._bad_joint_states = 0
         self._received = {"samples": 0, "joint_states": 0}
+        self._published = {"ticks": 0, "commands": 0, "outputs": 0}
         self._keepalive = Keepalive(cfg.command_keepalive_s)
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
 
-        self._cmd_pub = self.create_publisher(Float64MultiArray, wire.POSITION_COMMANDS, 10)
-        self._out_pub = self.create_publisher(Float64MultiArray, wire.OUTPUT, 10)
+        self._cmd_pub = self.create_publisher(
+            Float64MultiArray, wire.POSITION_COMMANDS, wire.STREAM_DEPTH
+        )
+        self._out_pub = self.create_publisher(Float64MultiArray, wire.OUTPUT, wire.STREAM_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
         self._angles = self.create_subscription(
             Vector3Stamped, wire.INCLINATION, self._on_inclination, qos_profile_sensor_data
@@ -201,7 +204,9 @@ class LevelingControllerNode(Node):
     def destroy_node(self) -> None:
         """Release the rig's command topic (an empty command) so a successor may command."""
         if self.context.ok():  # else the graph is gone and there is nothing to release
-            self._cmd_pub.publish(Float64MultiArray())
+            self._command(Float64MultiArray())
+        counts = {**self._received, **self._published}
+        self.get_logger().info("stopping: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
         super().destroy_node()
 
     # ------------------------------------------------------------------ parameters
@@ -258,14 +263,16 @@ class LevelingControllerNode(Node):
         now = self._now_s()
         fresh = now - self._joint_time_s <= self.config.joint_timeout_s
         decision = self.policy.step(now, self._joint_pos_m if fresh else None)
+        self._published["ticks"] += 1
         target_m = self._keepalive.command(now, decision.target_m)
         if target_m is not None:
-            self._cmd_pub.publish(Float64MultiArray(data=target_m.tolist()))
+            self._command(Float64MultiArray(data=target_m.tolist()))
         if decision.state is State.DISABLED and self._keepalive.release():
-            self._cmd_pub.publish(Float64MultiArray())  # after the stop: the rig is free
+            self._command(Float64MultiArray())  # after the stop: the rig is free
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
             self._out_pub.publish(wire.output_message(values_m))
+            self._published["outputs"] += 1
         previous = self._last_decision
         self._last_decision = decision
         changed = previous is None or previous.state is not decision.state
@@ -274,6 +281,10 @@ class LevelingControllerNode(Node):
         if changed or now >= self._next_diag_s:
             self._next_diag_s = now + self.config.diagnostics_period_s
             self._publish_diagnostics(decision)
+
+    def _command(self, msg: Float64MultiArray) -> None:
+        self._cmd_pub.publish(msg)
+        self._published["commands"] += 1
 
     def _log_state(self, decision: Decision) -> None:
         # One call site per severity: rclpy refuses a severity change at one call site.
