@@ -10,14 +10,14 @@ ROS_PACKAGES := $(patsubst %/package.xml,%,$(wildcard */package.xml))
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt pyproject.toml leveling_controller/leveling_controller/operations/ament.py
+$(STAMP): requirements.txt pyproject.toml leveling_bringup/leveling_bringup/ament.py
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# Each ROS package folder on sys.path: from the repository root its name would otherwise
 	@# import as an empty namespace package before the editable finder is asked.
 	printf '%s\n' $(addprefix $(CURDIR)/,$(ROS_PACKAGES)) > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/t2fnn_leveling_src.pth"
-	$(PY) -m leveling_controller.operations.ament
+	$(PY) -m leveling_bringup.ament
 	@# colcon must not take the wheels' share/<pkg>/package.xml for packages to build.
 	touch $(VENV)/COLCON_IGNORE $(STAMP)
 

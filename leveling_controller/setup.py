@@ -15,12 +15,10 @@ setup(
     package_data={
         "leveling_controller": ["py.typed"],
         "leveling_controller.models": ["*.json", "*.csv", "*.md"],
-        "leveling_controller.evaluation.experiment": ["*.yaml"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/leveling_controller"]),
         ("share/leveling_controller", ["package.xml"]),
-        ("share/leveling_controller/launch", glob("launch/*")),
         ("share/leveling_controller/config", glob("config/*")),
     ],
     zip_safe=False,

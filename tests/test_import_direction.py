@@ -20,8 +20,13 @@ PROJECT = (
     "cable_rig_sim",
     "angle_sensor_sim",
     "leveling_controller",
+    "leveling_bag",
+    "leveling_training",
+    "leveling_evaluation",
+    "leveling_bringup",
 )
 CONTROLLER = REPO / "leveling_controller" / "leveling_controller"
+BAG = REPO / "leveling_bag" / "leveling_bag"
 COMMON = REPO / "leveling_common" / "leveling_common"
 
 
@@ -50,27 +55,37 @@ def sources(folder: Path) -> list[Path]:
 
 def test_the_package_name_of_a_module_is_read_from_its_path() -> None:
     # Guards the resolution of relative imports that the checks below rely on.
-    reader = CONTROLLER / "bag" / "reader.py"
-    assert "leveling_controller.bag.errors" in imported_modules(reader)
+    reader = BAG / "reader.py"
+    assert "leveling_bag.errors" in imported_modules(reader)
 
 
-@pytest.mark.parametrize("module", ["node.py", "policy.py"])
-def test_the_controller_imports_nothing_from_training_evaluation_or_operations(
-    module: str,
-) -> None:
-    roles = ("training", "evaluation", "operations")
-    bad = {
-        name
-        for name in imported_modules(CONTROLLER / module)
-        if any(name.startswith(f"leveling_controller.{role}") for role in roles)
-    }
-    assert not bad, f"{module} imports {sorted(bad)}"
+# What a robot installs is the controller package alone: no simulator, no tool of the
+# workstation, no plotting, no cluster, no launch system.
+NOT_ON_A_ROBOT = (
+    "cable_rig_sim",
+    "angle_sensor_sim",
+    "leveling_bag",
+    "leveling_training",
+    "leveling_evaluation",
+    "leveling_bringup",
+    "matplotlib",
+    "dask",
+    "distributed",
+    "launch",
+    "ros2launch",
+)
+
+
+@pytest.mark.parametrize("path", sources(CONTROLLER), ids=lambda p: p.name)
+def test_the_controller_package_imports_nothing_a_robot_would_not_install(path: Path) -> None:
+    bad = {name for name in imported_modules(path) if name.split(".")[0] in NOT_ON_A_ROBOT}
+    assert not bad, f"{path.relative_to(REPO)} imports {sorted(bad)}"
 
 
 def test_the_bag_library_imports_nothing_of_the_project_but_its_base_layer() -> None:
     # leveling_common (stop signals) sits below everything and depends on nothing else.
-    allowed = ("leveling_controller.bag", "leveling_common")
-    for path in sources(CONTROLLER / "bag"):
+    allowed = ("leveling_bag", "leveling_common")
+    for path in sources(BAG):
         bad = {
             name
             for name in imported_modules(path)
@@ -130,8 +145,8 @@ def test_no_node_imports_another_node(node: str, others: tuple[str, ...]) -> Non
 
 def test_the_bag_library_loads_rclpy_only_where_a_function_needs_it() -> None:
     # rclpy types are named under TYPE_CHECKING: reading or writing a bag needs no ROS.
-    modules = sorted(p.stem for p in sources(CONTROLLER / "bag") if p.stem != "__init__")
-    code = "import sys\n" + "".join(f"import leveling_controller.bag.{m}\n" for m in modules)
+    modules = sorted(p.stem for p in sources(BAG) if p.stem != "__init__")
+    code = "import sys\n" + "".join(f"import leveling_bag.{m}\n" for m in modules)
     code += "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

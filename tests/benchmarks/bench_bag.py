@@ -69,12 +69,12 @@ def _env() -> dict[str, str]:
 
 def record_trial(rate: float, seconds: float, workdir: Path) -> tuple[int, int, float]:
     """Record ``rate`` msg/s for ``seconds``; returns (sent, recorded, achieved send rate)."""
-    from leveling_controller.bag.reader import BagReader
+    from leveling_bag.reader import BagReader
 
     env = _env()
     bag = workdir / f"rate_{int(rate)}"
     recorder = subprocess.Popen(
-        [sys.executable, "-m", "leveling_controller.bag.record", "-o", str(bag), "/bench",
+        [sys.executable, "-m", "leveling_bag.record", "-o", str(bag), "/bench",
          "--no-progress", "--poll-interval", "0.2"],
         env=env, stderr=subprocess.DEVNULL,
     )  # fmt: skip
@@ -112,8 +112,8 @@ def max_record_rate(workdir: Path, seconds: float = 4.0) -> float:
 
 def writer_rate(workdir: Path, n: int = 200_000) -> float:
     """Messages per second through BagWriter.write (64-byte payloads, zstd chunks)."""
-    from leveling_controller.bag.topic import Topic
-    from leveling_controller.bag.writer import BagWriter
+    from leveling_bag.topic import Topic
+    from leveling_bag.writer import BagWriter
 
     data = bytes(64)
     with BagWriter(workdir / "writer", compression="zstd") as writer:
@@ -128,8 +128,8 @@ def writer_rate(workdir: Path, n: int = 200_000) -> float:
 def _synthetic_bag(path: Path, n: int, period_ns: int) -> None:
     import struct
 
-    from leveling_controller.bag.topic import Topic
-    from leveling_controller.bag.writer import BagWriter
+    from leveling_bag.topic import Topic
+    from leveling_bag.writer import BagWriter
 
     with BagWriter(path) as writer:
         writer.add_topic(Topic("/bench", "std_msgs/msg/Float64MultiArray"))
@@ -145,8 +145,8 @@ def replay(workdir: Path) -> tuple[float, float, float]:
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
-    from leveling_controller.bag.play import Player
-    from leveling_controller.bag.reader import BagReader
+    from leveling_bag.play import Player
+    from leveling_bag.reader import BagReader
 
     fast, timed = workdir / "fast", workdir / "timed"
     _synthetic_bag(fast, 100_000, 1_000_000)
@@ -197,7 +197,7 @@ def _previous_reader(bag: Path, topics: list[str]) -> int:
     """The baseline: BagReader.messages before CRC checks and chunk selection, as it was."""
     from mcap.reader import SeekingReader
 
-    from leveling_controller.bag.reader import BagMessage, BagReader
+    from leveling_bag.reader import BagMessage, BagReader
 
     with BagReader(bag) as reader:
         files, names = reader.files, reader.topics
@@ -214,7 +214,7 @@ def _previous_reader(bag: Path, topics: list[str]) -> int:
 
 
 def _reader(bag: Path, topics: list[str]) -> int:
-    from leveling_controller.bag.reader import BagReader
+    from leveling_bag.reader import BagReader
 
     with BagReader(bag) as reader:
         return sum(1 for _ in reader.messages(topics))

@@ -18,7 +18,7 @@ import numpy as np
 
 from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.physics import RigParams
-from leveling_controller.evaluation.episodes import EpisodeSpec, _reference_simulate, simulate
+from leveling_evaluation.episodes import EpisodeSpec, _reference_simulate, simulate
 
 EPISODE_S = 20.0
 

@@ -27,12 +27,6 @@ import numpy as np
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.physics import CableRig, RigParams
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
-from leveling_controller.evaluation.lockstep import (
-    EpisodeConfig,
-    EpisodeResult,
-    run_episode,
-    run_loop,
-)
 from leveling_controller.policy import (
     DEFAULT_MODEL_PATH,
     Decision,
@@ -40,6 +34,12 @@ from leveling_controller.policy import (
     PolicyConfig,
     State,
     load_inverse_model,
+)
+from leveling_evaluation.lockstep import (
+    EpisodeConfig,
+    EpisodeResult,
+    run_episode,
+    run_loop,
 )
 from t2fnn_core import paper_model
 

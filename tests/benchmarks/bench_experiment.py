@@ -9,8 +9,8 @@ from __future__ import annotations
 import os
 import time
 
-from leveling_controller.evaluation.experiment.paper import paper_specs
-from leveling_controller.evaluation.experiment.runs import RunSpec, run_all, run_one
+from leveling_evaluation.experiment.paper import paper_specs
+from leveling_evaluation.experiment.runs import RunSpec, run_all, run_one
 
 
 def main() -> None:

@@ -21,9 +21,9 @@ from unittest import mock
 
 import numpy as np
 
-from leveling_controller.bag.reader import BagReader
-from leveling_controller.training import pairs, train
-from leveling_controller.training.cdr import decode_joint_states, decode_vector3_stamped
+from leveling_bag.reader import BagReader
+from leveling_training import pairs, train
+from leveling_training.cdr import decode_joint_states, decode_vector3_stamped
 
 BAG = Path(__file__).resolve().parents[2] / "bags" / "manual_session"
 ANGLES, JOINTS = "/rig/inclination", "/rig/joint_states"
@@ -122,7 +122,7 @@ def main() -> None:
             f"train_from_bag:        {new:6.2f} s   with rclpy decoding {old:6.2f} s   "
             f"speed-up {old / new:4.1f}x"
         )
-        command = [sys.executable, "-m", "leveling_controller.training.train", str(BAG)]
+        command = [sys.executable, "-m", "leveling_training.train", str(BAG)]
         cli = best_s(
             lambda: subprocess.run([*command, "--out", str(out)], check=True, capture_output=True),
             2,

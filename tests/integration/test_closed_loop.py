@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from leveling_common.interface import OUTPUT_LABELS, output_labels
-from leveling_controller.evaluation.lockstep import settling_time_s
+from leveling_evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
 
 pytestmark = pytest.mark.slow  # three nodes in closed loop for tens of simulated seconds

@@ -17,7 +17,7 @@ from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Float64MultiArray
 
 from leveling_common import interface as wire
-from leveling_controller.evaluation.lockstep import settling_time_s
+from leveling_evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
 
 pytestmark = pytest.mark.slow  # a closed loop for 20 simulated seconds

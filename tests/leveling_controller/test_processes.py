@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from leveling_bringup import ament
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
-from leveling_controller.operations import ament
 
 pytestmark = pytest.mark.slow  # separate processes with discovery
 

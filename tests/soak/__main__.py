@@ -199,10 +199,15 @@ def report(
     end: tuple[int, float, float],
     rtf: float,
 ) -> None:
-    from leveling_controller.bag import BagReader
+    from leveling_bag import BagReader
 
+    with (stack.folder / "samples.csv").open("w") as out:  # every sample, for plots
+        out.write("process,wall_s,rss_mb,cpu_s\n")
+        for name, proc in stack.processes.items():
+            for x in proc.samples:
+                out.write(f"{name},{x.wall_s:.1f},{x.rss_mb:.2f},{x.cpu_s:.2f}\n")
     print(
-        "\nprocess      RSS first -> last (MB)  growth after 60 s (MB)  CPU (% of a core)  stops (s)"
+        "\nprocess      RSS first -> last (MB)  growth after 60 s of its last start (MB)  CPU (% of a core)  stops (s)"
     )
     for name, p in stack.processes.items():
         live = [s for s in p.samples if s.wall_s >= p.started_s]

@@ -184,7 +184,7 @@ def check_bag(
     controller: dict[str, int | float],
 ) -> list[BagCheck]:
     """Messages per topic in the bag against what the one life of each node published."""
-    from leveling_controller.bag import BagReader
+    from leveling_bag import BagReader
 
     counts: dict[str, int] = {}
     first_s: dict[str, float] = {}
