@@ -193,10 +193,28 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
                 spin_until_stopped(spinner, stop)
         finally:
             spinner.shutdown()
+            _wait_for_callbacks(spinner, CALLBACK_WAIT_S)
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
     sys.exit(0)
+
+
+CALLBACK_WAIT_S = 0.5  # of the 1 s a stop may take
+
+
+def _wait_for_callbacks(executor: Executor, timeout_s: float) -> None:
+    """Wait until no callback runs in a worker thread, at most timeout_s.
+
+    rclpy 7.1.6's ``Executor.shutdown`` means to wait for running callbacks but never does
+    (it tests ``_is_shutdown`` right after setting it), so a multi-threaded executor's
+    callback could still run, and fail, on a destroyed node ("The following exception was
+    never retrieved: cannot use Destroyable", seen on a rig stopped mid-step). Its work
+    tracker is private: without one (another rclpy) there is nothing to wait for here.
+    """
+    tracker = getattr(executor, "_work_tracker", None)
+    if tracker is not None:
+        tracker.wait(timeout_s)
 
 
 def _fail(prog: str, text: str) -> NoReturn:

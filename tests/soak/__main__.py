@@ -55,7 +55,10 @@ class Operator:
 
     def _spin(self) -> None:
         while self._spinning:
-            self.executor.spin_once(timeout_sec=0.1)
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except Exception as error:  # keep the operator alive, and say what happened
+                print(f"  operator: {error!r}", flush=True)
 
     def _on_clock(self, msg: Any) -> None:
         if self.probing:
@@ -157,14 +160,15 @@ def main() -> None:
                 if what == "payload":
                     mass, cog = PAYLOADS[payload_i % len(PAYLOADS)]
                     payload_i += 1
-                    result = (
-                        "ok" if "successful=True" in operator.set_payload(mass, cog) else "failed"
-                    )
+                    answer = operator.set_payload(mass, cog)
+                    result = "ok" if "successful=True" in answer else f"failed: {answer}"
                     what += f" {mass:g} kg {cog}: {result}"
                 elif what == "enable cycle":
-                    operator.set_enabled(False)
+                    answers = [operator.set_enabled(False)]
                     time.sleep(2.0)
-                    operator.set_enabled(True)
+                    answers.append(operator.set_enabled(True))
+                    ok = all("success=True" in a for a in answers)
+                    what += ": ok" if ok else f": failed: {answers}"
                 else:
                     name = what.split()[0]
                     stack.stop(name)
@@ -218,7 +222,7 @@ def report(
         )
     rig_lives = stack.processes["rig"].lives
     sim_s = sum(float(life["s"]) for life in rig_lives)
-    wall_s = stack.processes["rig"].samples[-1].wall_s - stack.processes["rig"].started_s
+    wall_s = sum(stack.processes["rig"].alive_s)
     print(
         f"real-time factor: asked {rtf:g}, achieved {sim_s / wall_s:.2f} "
         f"({sim_s:.0f} simulated s in {wall_s:.0f} wall s, {len(rig_lives)} rig lives)"
