@@ -6,7 +6,7 @@ over time, the achieved real-time factor, control latency (the controller's diag
 stamp against the /clock tick of the same simulated time, wall ms) in the first and the
 last minute, stop times, and the bag's messages per topic against what was published.
 
-    python -m tests.soak [--minutes 30] [--rtf 20] [--folder out/soak]
+    python -m tests.soak [--minutes 30] [--rtf 5] [--folder out/soak]
 """
 
 from __future__ import annotations
@@ -128,7 +128,8 @@ class Operator:
 def main() -> None:
     p = argparse.ArgumentParser(prog="make soak", description=__doc__.split("\n\n")[0])
     p.add_argument("--minutes", type=float, default=30.0)
-    p.add_argument("--rtf", type=float, default=20.0, help="requested real-time factor")
+    # 5x: what 2 cores hold with the whole stack (asked for 20, the rig achieved 3.4-3.8x).
+    p.add_argument("--rtf", type=float, default=5.0, help="requested real-time factor")
     p.add_argument("--folder", type=Path, default=Path("out/soak"))
     args = p.parse_args()
     folder = args.folder / time.strftime("%Y%m%d-%H%M%S")
@@ -196,6 +197,14 @@ def main() -> None:
     report(stack, codes, latency_start, latency_end, args.rtf)
 
 
+def _growth(samples: list[Any], warmup_s: float) -> str:
+    """Growth after warm-up, or "-" when a late restart left too few samples."""
+    try:
+        return f"{growth_mb(samples, warmup_s):+.2f}"
+    except ValueError:
+        return "-"
+
+
 def report(
     stack: Stack,
     codes: dict[str, int],
@@ -217,7 +226,7 @@ def report(
         live = [s for s in p.samples if s.wall_s >= p.started_s]
         print(
             f"{name:12s} {live[0].rss_mb:7.1f} -> {live[-1].rss_mb:7.1f}"
-            f"  {growth_mb(live, p.started_s + 60.0):+22.2f}  {cpu_percent(live):17.0f}"
+            f"  {_growth(live, p.started_s + 60.0):>22s}  {cpu_percent(live):17.0f}"
             f"  {', '.join(f'{s:.2f}' for s in p.stop_s)}  exit {codes.get(name)}"
         )
     rig_lives = stack.processes["rig"].lives
