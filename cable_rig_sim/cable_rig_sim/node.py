@@ -208,7 +208,7 @@ class CableRigSimNode(Node):
                 level = _WARN
                 message = f"changed {sorted(self._pending_reset)}: call {self._reset_name} to apply"
             pace = self._pace
-            if pace.behind and level == _OK and self._timer is not None:
+            if pace.behind and level == _OK:
                 level, message = _WARN, _behind_message(pace)
             values = {
                 "sim_time_s": f"{t_s:.3f}",
@@ -220,11 +220,9 @@ class CableRigSimNode(Node):
                 "added_weights": str(len(rig.params.added_weights)),
                 "mode_frequencies_hz": _fmt(rig.mode_frequencies_hz),
                 "real_time_factor_requested": f"{pace.requested:g}",
-                # Only the wall timer has a pace to keep: a runner calling advance has none.
+                # Only the wall timer records a pace: a runner calling advance has none.
                 "real_time_factor_achieved": (
-                    f"{pace.achieved:.3g}"
-                    if pace.achieved is not None and self._timer is not None
-                    else "-"
+                    "-" if pace.achieved is None else f"{pace.achieved:.3g}"
                 ),
                 **{f"commands_{k}": str(v) for k, v in self._counts.items()},
                 "commands_malformed": str(self._commands.malformed),

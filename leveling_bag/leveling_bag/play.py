@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import schema
-from .cli import run_cli, without_ros_args
+from .cli import ros_node, run_cli, without_ros_args
 from .errors import BagError
 from .reader import BagReader, Damage, damage_summary
 from .topic import Topic, keep_last_qos
@@ -245,33 +245,22 @@ def _play(argv: list[str]) -> int:
     count = 0
     on_damage = skipped.append if args.skip_damaged else None
     with StopSignals() as stop, BagReader(args.bag, on_damage=on_damage) as bag:
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
         _survey(bag, args, skipped)
-        stop.defer()
-        rclpy.init(args=["bag-play", *argv], signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            node = rclpy.create_node("bag_player")
-            try:
-                player = Player(
-                    node,
-                    bag,
-                    rate=args.rate,
-                    topics=args.topics,
-                    start_offset_s=args.start_offset,
-                    remap=dict(args.remap),
-                    clock_hz=args.clock,
-                    loop=args.loop,
-                    max_gap_s=args.max_gap,
-                )
-                # The player sleeps in short slices: it sees a signal between two messages.
-                player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop.requested))
-                count = player.play(lambda: bool(stop.requested))
-            finally:
-                node.destroy_node()
-        finally:
-            rclpy.try_shutdown()
+        with ros_node("bag-play", argv, stop, "bag_player") as node:
+            player = Player(
+                node,
+                bag,
+                rate=args.rate,
+                topics=args.topics,
+                start_offset_s=args.start_offset,
+                remap=dict(args.remap),
+                clock_hz=args.clock,
+                loop=args.loop,
+                max_gap_s=args.max_gap,
+            )
+            # The player sleeps in short slices: it sees a signal between two messages.
+            player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop.requested))
+            count = player.play(lambda: bool(stop.requested))
     print(f"bag-play: published {count} messages from {args.bag}", file=sys.stderr)
     return 0
 

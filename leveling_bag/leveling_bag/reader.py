@@ -35,10 +35,12 @@ from . import schema
 from .errors import BagError, OpenClose
 from .metadata import FILE_NAME
 from .scan import (
+    KNOWN_OPCODES,
     OP_DATA_END,
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE,
+    RECORD,
     ChunkDamage,
     chunk_head,
     chunk_messages,
@@ -212,7 +214,6 @@ class _File(NamedTuple):
     unchunked: bool  # messages outside chunks, no chunk index (an unchunked writer)
 
 
-_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length of every MCAP record
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
 
 
@@ -503,14 +504,16 @@ def _lead_in_damage(file: _File) -> str | None:
     from the start (rosbags, mcap's stream reader) does, and a damaged length there ends it.
     """
     end = min((c.chunk_start_offset for c in file.chunks), default=file.data_end)
+    if not end:
+        return None
     at = len(MAGIC)
-    if not end or at + 9 > len(file.buf) or file.buf[at] != OP_HEADER:
-        return None if not end else "has a damaged header record"
+    if len(file.buf) < at + RECORD.size or file.buf[at] != OP_HEADER:
+        return "has a damaged header record"
     while at < end:
-        op, length = _RECORD_HEAD.unpack_from(file.buf, at)
-        if not 0x01 <= op <= 0x10 or at + 9 + length > end:
+        op, length = RECORD.unpack_from(file.buf, at)
+        if op not in KNOWN_OPCODES or at + RECORD.size + length > end:
             return "has damaged records before its first chunk (header, schemas, channels)"
-        at += 9 + length
+        at += RECORD.size + length
     return None
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import schema
-from .cli import run_cli, without_ros_args
+from .cli import ros_node, run_cli, without_ros_args
 from .errors import BagError
 from .topic import Topic, keep_last_qos
 from .writer import COMPRESSIONS, BagWriter
@@ -314,21 +314,13 @@ def _record(argv: list[str]) -> int:
         max_bag_size=args.max_bag_size,
         max_bag_duration_s=args.max_bag_duration,
     )
-    with StopSignals() as stop:
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        stop.defer()  # a signal from here on gives a finished (maybe empty) bag
-        rclpy.init(args=["bag-record", *argv], signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            # The recorder has no parameters; fewer entities make every executor wait cheaper.
-            node = rclpy.create_node("bag_recorder", start_parameter_services=False)
-            try:
-                _record_with(node, writer, args, stop)
-            finally:
-                node.destroy_node()
-        finally:
-            rclpy.try_shutdown()
+    # A signal once ROS is up gives a finished (maybe empty) bag. The recorder has no
+    # parameters; fewer entities make every executor wait cheaper.
+    with (
+        StopSignals() as stop,
+        ros_node("bag-record", argv, stop, "bag_recorder", start_parameter_services=False) as node,
+    ):
+        _record_with(node, writer, args, stop)
     print(f"bag-record: wrote {out} ({sum(writer.counts.values())} messages)", file=sys.stderr)
     return 0
 

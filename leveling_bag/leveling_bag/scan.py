@@ -25,7 +25,7 @@ from mcap.records import Channel, Schema
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = range(0x01, 0x07)
 OP_MESSAGE_INDEX, OP_DATA_END = 0x07, 0x0F
 KNOWN_OPCODES = frozenset(range(0x01, 0x10))
-_RECORD = struct.Struct("<BQ")
+RECORD = struct.Struct("<BQ")  # opcode, length: the head of every record
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -61,7 +61,7 @@ def chunk_head(buf: Any, offset: int) -> ChunkHead:
     size = len(buf)
     if offset + 9 + 32 > size:
         raise ChunkDamage("is cut off")
-    op, length = _RECORD.unpack_from(buf, offset)
+    op, length = RECORD.unpack_from(buf, offset)
     if op != OP_CHUNK:
         raise ChunkDamage(f"is not a chunk record (opcode {op:#04x})")
     end = offset + 9 + length
@@ -147,7 +147,7 @@ def chunk_messages(
     """
     out = []
     pos, size = 0, len(records)
-    unpack_record, unpack_message = _RECORD.unpack_from, _MESSAGE.unpack_from
+    unpack_record, unpack_message = RECORD.unpack_from, _MESSAGE.unpack_from
     while pos < size:
         if pos + 9 > size:
             raise ChunkDamage("holds a truncated record")
@@ -169,7 +169,7 @@ def message_index_count(buf: Any, offset: int, limit: int) -> int | None:
     """Entries of the message index record at ``offset`` (None if there is none that parses)."""
     if offset + 15 > min(limit, len(buf)):
         return None
-    op, length = _RECORD.unpack_from(buf, offset)
+    op, length = RECORD.unpack_from(buf, offset)
     if op != OP_MESSAGE_INDEX or offset + 9 + length > len(buf) or length < 6:
         return None
     nbytes: int = _U32.unpack_from(buf, offset + 11)[0]
@@ -290,7 +290,7 @@ class _Scan:
         buf = self.buf
         if pos + 9 > self.size:
             return False
-        op, length = _RECORD.unpack_from(buf, pos)
+        op, length = RECORD.unpack_from(buf, pos)
         end = pos + 9 + length
         try:
             if op == OP_CHUNK:
@@ -310,7 +310,7 @@ class _Scan:
         buf, r = self.buf, self.result
         if pos + 9 > self.size:
             return None
-        op, length = _RECORD.unpack_from(buf, pos)
+        op, length = RECORD.unpack_from(buf, pos)
         end: int = pos + 9 + length
         if op not in KNOWN_OPCODES or end > self.size:
             return None
