@@ -20,7 +20,11 @@ BIN = Path(sys.executable).parent
 ALL_EXECUTABLES = {
     "cable_rig_sim": {"cable_rig_sim"},
     "angle_sensor_sim": {"angle_sensor_sim"},
-    "leveling_controller": {"leveling_controller", "bag_record", "bag_play", "bag_info"},
+    "leveling_controller": {"leveling_controller"},
+    "leveling_bag": {"bag_record", "bag_play", "bag_info", "bag_recover"},
+    "leveling_training": {"t2fnn_train"},
+    "leveling_evaluation": {"leveling_experiment", "leveling_replay"},
+    "leveling_bringup": {"leveling_demo"},
 }
 
 
@@ -57,7 +61,7 @@ def test_ament_index_finds_every_package_and_its_executables(
     for package, names in ALL_EXECUTABLES.items():
         lib = Path(get_package_prefix(package)) / "lib" / package
         present = {p.name for p in lib.iterdir() if os.access(p, os.X_OK)}
-        assert names <= present
+        assert present == names
 
 
 def test_ros2_run_target_exits_on_a_bad_model_with_one_line(prefix: Path, tmp_path: Path) -> None:
