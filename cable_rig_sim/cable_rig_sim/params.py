@@ -2,13 +2,29 @@
 
 from __future__ import annotations
 
+import enum
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import cast
 
 from leveling_common.validation import all_finite, non_negative_finite, positive_finite
 
 # Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
 Weight = tuple[float, float, float, float]
+
+
+class StaticsError(RuntimeError):
+    """No static equilibrium, or no payload CoG for a requested tilt, was found (either engine)."""
+
+
+class Keep(enum.Enum):
+    """payload_params' default for initial_tilt_deg: "leave it as it is"."""
+
+    KEEP = enum.auto()
+
+
+KEEP = Keep.KEEP
 
 # Grid points per axis of the statics table at most: 201 x 201 solve in about 2.5 s.
 MAX_STATICS_GRID_POINTS = 201
@@ -122,3 +138,44 @@ class RigParams:
         """Height of the hook above the table with both units at 0 and rigid legs."""
         s = self.leg_rest_length_m**2 - self.half_diagonal_m**2
         return math.sqrt(s) if s > 0 else math.nan
+
+
+def payload_params(
+    p: RigParams,
+    resolved_cog_m: Sequence[float],
+    *,
+    payload_mass_kg: float | None = None,
+    cog_offset_m: Sequence[float] | None = None,
+    added_weights: Sequence[Sequence[float]] | None = None,
+    initial_tilt_deg: Sequence[float] | Keep | None = KEEP,
+) -> RigParams:
+    """The parameters a run-time payload change of a rig ``p`` switches to (either engine).
+
+    ``resolved_cog_m`` is the payload CoG the rig resolved (from ``initial_tilt_deg`` if it
+    was given). Only a new ``initial_tilt_deg`` re-solves the CoG; otherwise the resolved
+    one stays put (an added weight tilts the payload) and ``cog_offset_m`` replaces it.
+
+    Raises:
+        ValueError: from RigParams validation, naming the field.
+    """
+    tilt_deg: tuple[float, ...] | None = None
+    cog_m: tuple[float, ...] = p.cog_offset_m
+    if initial_tilt_deg is KEEP:
+        # Freeze the resolved CoG: the payload itself does not move when weights change.
+        cog_m = tuple(float(c) for c in resolved_cog_m)
+    elif initial_tilt_deg is not None:
+        tilt_deg = tuple(float(t) for t in initial_tilt_deg)
+    if cog_offset_m is not None:
+        cog_m = tuple(float(c) for c in cog_offset_m)
+    mass_kg = p.payload_mass_kg if payload_mass_kg is None else float(payload_mass_kg)
+    weights: tuple[tuple[float, ...], ...] = p.added_weights
+    if added_weights is not None:
+        weights = tuple(tuple(float(v) for v in w) for w in added_weights)
+    # The casts only state the tuples' lengths, which RigParams checks (naming the field).
+    return replace(  # validates
+        p,
+        initial_tilt_deg=cast("tuple[float, float] | None", tilt_deg),
+        cog_offset_m=cast("tuple[float, float, float]", cog_m),
+        added_weights=cast("tuple[Weight, ...]", weights),
+        payload_mass_kg=mass_kg,
+    )

@@ -10,38 +10,28 @@ Lockstep use (the experiment runner and the node do exactly this)::
 
 from __future__ import annotations
 
-import enum
 import math
 from collections.abc import Sequence
-from dataclasses import replace
-from typing import cast
 
 import numpy as np
 
 from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.dynamics import BodyModel
-from cable_rig_sim.params import RigParams, Weight
+from cable_rig_sim.params import KEEP, Keep, RigParams, Weight, payload_params
 from cable_rig_sim.statics import solve_statics
 
 __all__ = ["CableRig", "RigParams"]
 
 
-class _Keep(enum.Enum):
-    """set_payload's default for initial_tilt_deg: "leave it as it is"."""
-
-    KEEP = enum.auto()
-
-
-_KEEP = _Keep.KEEP
-
-
 class CableRig:
-    """Cable-driven parallel mechanism with an eccentric payload on a hoist rope.
+    """Cable-driven parallel mechanism with an eccentric payload on a hoist rope (native engine).
 
     Starts at rest in the static equilibrium with both units at 0. All outputs are
     evaluated on demand from the current state. A `RigBatch` of one row does the physics.
     ``unit_backlash_mm`` is the lead screws' play (off by default, see RigBatch).
     """
+
+    engine = "native"
 
     def __init__(self, params: RigParams, seed: int = 0, unit_backlash_mm: float = 0.0) -> None:
         self._seed = int(seed)
@@ -103,7 +93,7 @@ class CableRig:
         payload_mass_kg: float | None = None,
         cog_offset_m: Sequence[float] | None = None,
         added_weights: Sequence[Sequence[float]] | None = None,
-        initial_tilt_deg: Sequence[float] | _Keep | None = _KEEP,
+        initial_tilt_deg: Sequence[float] | Keep | None = KEEP,
     ) -> None:
         """Change the payload while running; the motion continues from the current state.
 
@@ -133,7 +123,7 @@ class CableRig:
         payload_mass_kg: float | None = None,
         cog_offset_m: Sequence[float] | None = None,
         added_weights: Sequence[Sequence[float]] | None = None,
-        initial_tilt_deg: Sequence[float] | _Keep | None = _KEEP,
+        initial_tilt_deg: Sequence[float] | Keep | None = KEEP,
     ) -> RigParams:
         """The parameters ``set_payload`` with these arguments switches to (nothing changes).
 
@@ -143,27 +133,13 @@ class CableRig:
         Raises:
             ValueError: from RigParams validation, naming the field.
         """
-        p = self.params
-        tilt_deg: tuple[float, ...] | None = None
-        cog_m: tuple[float, ...] = p.cog_offset_m
-        if initial_tilt_deg is _KEEP:
-            # Freeze the resolved CoG: the payload itself does not move when weights change.
-            cog_m = self.cog_offset_m
-        elif initial_tilt_deg is not None:
-            tilt_deg = tuple(float(t) for t in initial_tilt_deg)
-        if cog_offset_m is not None:
-            cog_m = tuple(float(c) for c in cog_offset_m)
-        mass_kg = p.payload_mass_kg if payload_mass_kg is None else float(payload_mass_kg)
-        weights: tuple[tuple[float, ...], ...] = p.added_weights
-        if added_weights is not None:
-            weights = tuple(tuple(float(v) for v in w) for w in added_weights)
-        # The casts only state the tuples' lengths, which RigParams checks (naming the field).
-        return replace(  # validates
-            p,
-            initial_tilt_deg=cast("tuple[float, float] | None", tilt_deg),
-            cog_offset_m=cast("tuple[float, float, float]", cog_m),
-            added_weights=cast("tuple[Weight, ...]", weights),
-            payload_mass_kg=mass_kg,
+        return payload_params(
+            self.params,
+            self.cog_offset_m,
+            payload_mass_kg=payload_mass_kg,
+            cog_offset_m=cog_offset_m,
+            added_weights=added_weights,
+            initial_tilt_deg=initial_tilt_deg,
         )
 
     # ----------------------------------------------------------------- stepping
@@ -244,6 +220,12 @@ class CableRig:
     def mechanical_energy_j(self) -> float:
         """Kinetic plus potential energy of the load relative to its current rest pose."""
         return float(self._batch.mechanical_energy_j[0])
+
+    def rest_pose_at(self, slider_m: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rest tilt [theta_x, theta_y] (rad) and leg tensions [A, B, C, D] (N) at these
+        slider positions, from the statics; the rig's state is not touched."""
+        pose = solve_statics(self.params, np.asarray(slider_m, float), self.cog_offset_m)
+        return pose.tilt_rad[0].copy(), pose.leg_tension_n[0].copy()
 
     @property
     def leg_tensions_n(self) -> np.ndarray:

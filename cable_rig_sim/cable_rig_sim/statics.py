@@ -14,11 +14,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from cable_rig_sim.params import RigParams
-
-
-class StaticsError(RuntimeError):
-    """The statics solve did not converge (a geometry far outside the documented range)."""
+from cable_rig_sim.params import RigParams, StaticsError
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "mcap_ros2": "mcap-ros2-support"}  # fmt: skip
 # Imported modules that have no rosdep key: package.xml names them in a comment.
-NO_ROSDEP_KEY = ("zstandard", "lz4", "mcap", "dask", "distributed")
+NO_ROSDEP_KEY = ("zstandard", "lz4", "mcap", "dask", "distributed", "mujoco")
 
 
 def manifest(package: str) -> ET.Element:
