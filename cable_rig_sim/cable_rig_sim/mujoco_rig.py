@@ -51,7 +51,7 @@ class MujocoRig:
     def _configure(self, params: RigParams) -> None:
         self.params = params
         cog = np.asarray(params.cog_offset_m, float)
-        self.model = mujoco.MjModel.from_xml_string(mujoco_model.mjcf(params, cog))
+        self.model = mujoco.MjModel.from_xml_string(mujoco_model.mjcf(params, params.cog_offset_m))
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._table = m.body("table").id
@@ -65,6 +65,8 @@ class MujocoRig:
         m.body_sameframe[self._table] = 0
         self._legs = [m.tendon(f"leg_{c}").id for c in mujoco_model.CORNERS]
         self._accel = m.sensor("inclinometer").adr[0]
+        self._leg_rest_m = params.leg_rest_length_m + params.half_diagonal_m
+        self._leg_damping = mujoco_model.leg_damping_n_s_per_m(params)
         self._diag = mujoco_model.diagonal_units(params)
         if params.initial_tilt_deg is not None:
             cog[:2] = self._cog_for_tilt(np.radians(params.initial_tilt_deg), cog)
@@ -181,7 +183,8 @@ class MujocoRig:
             for _ in range(round(seconds / m.opt.timestep)):
                 mujoco.mj_step(m, d)
                 d.qpos[:2] = d.qvel[:2] = 0.0
-            return d.qpos.copy()
+            qpos_rest: np.ndarray = d.qpos.copy()
+            return qpos_rest
         finally:
             m.dof_damping[:], m.opt.timestep = saved
 
@@ -196,7 +199,8 @@ class MujocoRig:
         w, x, y, z = qpos[5:9]
         # Third row of the body -> world rotation: world up in body axes.
         up = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
-        return np.arcsin(np.array([self._diag[1] @ up, self._diag[0] @ up]))
+        tilt: np.ndarray = np.arcsin(np.array([self._diag[1] @ up, self._diag[0] @ up]))
+        return tilt
 
     def _cog_for_tilt(self, target_rad: np.ndarray, cog: np.ndarray) -> np.ndarray:
         """Payload CoG x, y whose rest tilt with the units at 0 is target_rad (Newton, FD)."""
@@ -392,6 +396,8 @@ class MujocoRig:
             )
             self._slider = backlash(self._slider, self._u, play)
             self._gust()
+            taut = self.data.ten_length[self._legs] > self._leg_rest_m
+            m.tendon_damping[self._legs] = self._leg_damping * taut  # tension only
             moving = not np.array_equal(start, self._slider)
             for j in range(n_mj):
                 if moving:  # the slider moves linearly over the substep: its midpoint per step

@@ -26,7 +26,7 @@ import sys
 import threading
 import time
 from collections.abc import Collection
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -45,16 +45,18 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from cable_rig_sim import ros_params
+from cable_rig_sim.engines import DIFFERENCES, make_rig
 from cable_rig_sim.pacing import PaceMeter
-from cable_rig_sim.params import RigParams
-from cable_rig_sim.physics import CableRig
+from cable_rig_sim.params import RigParams, StaticsError
 from cable_rig_sim.ros_params import PAYLOAD_FIELDS, RIG_NAMES, RIG_SPECS, RigNodeConfig
-from cable_rig_sim.statics import StaticsError
 from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import NodeSpec
 from leveling_common.ownership import CommandOwnership
 from leveling_common.sender import create_sender_subscription
+
+if TYPE_CHECKING:
+    from cable_rig_sim.engines import Rig
 
 # The status name of a rig started without a namespace.
 STATUS_NAME = wire.status_name(f"/{wire.RIG_NODE}", wire.RIG_STATUS)
@@ -115,13 +117,14 @@ class CableRigSimNode(Node):
         if self.config.wall_timer:
             self._start_timer()
         self.get_logger().info(
-            f"rig ready: modes {np.round(self._rig.mode_frequencies_hz, 3).tolist()} Hz, "
+            f"rig ready on the {self.config.engine} engine "
+            f"({DIFFERENCES[self.config.engine]}): modes {np.round(self._rig.mode_frequencies_hz, 3).tolist()} Hz, "
             f"rest tilt {np.round(np.degrees(self._rig.true_tilt_rad), 3).tolist()} deg"
         )
 
     # ------------------------------------------------------------------ public
     @property
-    def rig(self) -> CableRig:
+    def rig(self) -> Rig:
         """The physics being simulated (read it, do not step it behind the node's back)."""
         return self._rig
 
@@ -323,10 +326,10 @@ class CableRigSimNode(Node):
     def _seed(self) -> int:
         return int(self.get_parameter("seed").value)
 
-    def _build(self, params: RigParams, seed: int) -> CableRig:
-        """A rig of these parameters with the node's lead-screw play."""
+    def _build(self, params: RigParams, seed: int = 0) -> Rig:
+        """A rig of these parameters on the node's engine with its lead-screw play."""
         backlash_mm = float(self.get_parameter("unit_backlash_mm").value)
-        return CableRig(params, seed, unit_backlash_mm=backlash_mm)
+        return make_rig(self.config.engine, params, seed, unit_backlash_mm=backlash_mm)
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Accept rig values only if the rig a reset builds, and a payload change, build."""
@@ -350,7 +353,7 @@ class CableRigSimNode(Node):
                 candidates.append(running)
         for candidate in candidates:
             try:
-                CableRig(candidate)
+                self._build(candidate)
             except _BUILD_ERRORS as e:
                 values = ", ".join(f"{n}={changes[n]!r}" for n in sorted(names))
                 reason = f"rejected {values}: the rig cannot be built: {_why(e)}"

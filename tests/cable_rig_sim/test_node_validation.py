@@ -13,8 +13,8 @@ from std_srvs.srv import Trigger
 import cable_rig_sim.node as rig_node
 from cable_rig_sim import ros_params
 from cable_rig_sim.node import CableRigSimNode
+from cable_rig_sim.params import StaticsError
 from cable_rig_sim.physics import CableRig
-from cable_rig_sim.statics import StaticsError
 from tests.ros_harness import Nodes, params
 
 TILT_DEG = [2.0, -1.0]
@@ -92,7 +92,7 @@ def test_reset_that_cannot_build_answers_false_and_keeps_the_old_rig(
     def failing_build(*args: Any, **kwargs: Any) -> CableRig:
         raise error
 
-    monkeypatch.setattr(rig_node, "CableRig", failing_build)
+    monkeypatch.setattr(rig_node, "make_rig", failing_build)
     response = rig.reset()
     assert not response.success
     assert "kept the old rig" in response.message

@@ -42,12 +42,14 @@ class Loop(Nodes):
         initial_tilt_deg: tuple[float, float] = (5.8, 2.7),
         controller_params: dict[str, Any] | None = None,
         namespace: str = "",
+        engine: str = "native",
     ) -> None:
         super().__init__(context, namespace)
         rig_params = {
             "wall_timer": False,
             "publish_clock": True,
             "initial_tilt_deg": list(initial_tilt_deg),
+            "engine": engine,
         }
         ctl_params = {"use_sim_time": True, **(controller_params or {})}
         args = namespaced(namespace, f"{namespace}/clock" if namespace else "")

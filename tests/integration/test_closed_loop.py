@@ -71,6 +71,29 @@ def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> No
     assert first[0] < -0.02 and first[1] < -0.02  # paper preset at (5.8, 2.7): about -31, -34 mm
 
 
+def test_levels_on_the_mujoco_engine_through_the_same_nodes(ros_context: Any) -> None:
+    # The sensor, the controller and the topics are unchanged; only the rig's engine differs.
+    loop = Loop(ros_context, initial_tilt_deg=(5.8, 2.7), engine="mujoco")
+    try:
+        assert loop.rig.rig.engine == "mujoco"
+        loop.advance(20.0)
+        t, true_deg = loop.series("true")
+        tm, measured_deg = loop.series("measured")
+        settle_true_s, settle_measured_s = (
+            settling_time_s(t, true_deg),
+            settling_time_s(tm, measured_deg),
+        )
+        print(
+            f"MuJoCo engine: settled in {settle_true_s:.2f} s (true), {settle_measured_s:.2f} s (measured)"
+        )
+        assert settle_true_s <= 20.0 and settle_measured_s <= 20.0
+        assert np.max(np.abs(true_deg[-1])) < 0.2
+        assert states_seen(loop) == ["HOLD", "LEVELING", "LEVEL"]
+        assert_commands_safe(loop)
+    finally:
+        loop.close()
+
+
 def test_a_sensor_that_stops_holds_the_units_and_levelling_resumes(loop: Loop) -> None:
     loop.advance(2.0)
     assert loop.state() == "LEVELING"

@@ -1,0 +1,47 @@
+"""The rig's two engines behind one interface: `make_rig(engine, params, seed, backlash)`.
+
+Both give the same commands, outputs and payload changes (docs/rig.md "Two engines"); the
+MuJoCo one is imported only when asked for, so the native path needs no mujoco wheel.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, TypeAlias
+
+from cable_rig_sim.params import RigParams
+
+if TYPE_CHECKING:
+    from cable_rig_sim.mujoco_rig import MujocoRig
+    from cable_rig_sim.physics import CableRig
+
+    # Either engine's rig; import it under TYPE_CHECKING (importing mujoco takes a while).
+    Rig: TypeAlias = CableRig | MujocoRig
+
+ENGINES = ("native", "mujoco")
+
+# What only one engine has, said once at start-up and in docs/rig.md.
+DIFFERENCES = {
+    "native": "linearised about the exact rest pose; rigid bridle, massless hook, yaw held",
+    "mujoco": (
+        "nonlinear rigid body; elastic legs (their bounce near 16 Hz reaches the "
+        "accelerometer), a hook of 0.2 % of the load, free yaw; about 3x slower"
+    ),
+}
+
+
+def make_rig(engine: str, params: RigParams, seed: int = 0, unit_backlash_mm: float = 0.0) -> Rig:
+    """A rig of ``params`` on ``engine`` ("native" or "mujoco").
+
+    Raises:
+        ValueError: an unknown engine, or from the parameters.
+        StaticsError: the rig cannot be built (no CoG for the tilt, no equilibrium).
+    """
+    if engine == "native":
+        from cable_rig_sim.physics import CableRig
+
+        return CableRig(params, seed, unit_backlash_mm=unit_backlash_mm)
+    if engine == "mujoco":
+        from cable_rig_sim.mujoco_rig import MujocoRig
+
+        return MujocoRig(params, seed, unit_backlash_mm=unit_backlash_mm)
+    raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
