@@ -275,6 +275,10 @@ class MujocoRig:
         self.model.dof_damping[_TRANS] = c[0]
         self.model.dof_damping[_ROT] = c[1]
 
+    def mjcf(self) -> str:
+        """This rig's MJCF: its payload CoG as resolved, its rest pose as keyframe "rest"."""
+        return mujoco_model.mjcf(self.params, self.cog_offset_m, self._rest_qpos.tolist())
+
     # ----------------------------------------------------------------- state
     @property
     def mode_frequencies_hz(self) -> np.ndarray:

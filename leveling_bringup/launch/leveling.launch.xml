@@ -19,6 +19,7 @@
   <arg name="cog_depth_m" default="0.2" description="depth of the payload centre of gravity below the worktable, m"/>
   <arg name="tilt_x_deg" default="5.8" description="start tilt theta_x with the units at 0, deg"/>
   <arg name="tilt_y_deg" default="2.7" description="start tilt theta_y with the units at 0, deg"/>
+  <arg name="engine" default="native" description="rig physics: native or mujoco (docs/rig.md, Two engines)"/>
   <arg name="real_time_factor" default="1.0" description="simulated s per wall s"/>
   <arg name="use_sim_time" default="true" description="controller on the rig's simulated clock"/>
   <arg name="clock" default="/clock" description="clock topic of this set (e.g. clock: one clock per namespace)"/>
@@ -37,6 +38,7 @@
       <param name="cog_offset_m" value="[0.0, 0.0, -$(var cog_depth_m)]"/>
       <param name="initial_tilt_deg" value="[$(var tilt_x_deg), $(var tilt_y_deg)]"/>
       <param name="real_time_factor" value="$(var real_time_factor)" type="float"/>
+      <param name="engine" value="$(var engine)" type="str"/>
       <remap from="/clock" to="$(var clock)"/>
     </node>
 

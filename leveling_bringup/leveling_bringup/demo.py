@@ -36,6 +36,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from cable_rig_sim.engines import ENGINES
 from leveling_bringup import launch_file
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_evaluation.lockstep import settling_time_s
@@ -278,6 +279,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=20.0, help="simulated s after enable")
     p.add_argument("--rtf", type=float, default=2.0, help="simulated s per wall s")
     p.add_argument("--network", choices=("t2fnn", "t1fnn"), default="t2fnn")
+    p.add_argument("--engine", choices=ENGINES, default="native", help="rig physics")
     p.add_argument("--model-path", default="", help="model file (default: shipped/paper)")
     p.add_argument(
         "--tilt",
@@ -311,6 +313,7 @@ def launch_arguments(
     own = {
         "namespace": namespace,
         "network": args.network,
+        "engine": args.engine,
         "model_path": args.model_path,
         "enabled": "false",  # the supervisor enables once everything is connected
         "tilt_x_deg": repr(tilt[0]),

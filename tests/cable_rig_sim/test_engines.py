@@ -107,3 +107,19 @@ def test_commands_are_checked_as_on_the_native_engine() -> None:
     with pytest.raises(ValueError, match="finite"):
         rig.command([np.nan, 0.0])
     assert rig.command([1.0, -1.0]).tolist() == [0.15, -0.15]
+
+
+def test_the_written_mjcf_opens_in_mujoco_at_rest(tmp_path: Path) -> None:
+    import mujoco
+
+    from cable_rig_sim import mjcf_cli
+
+    out = tmp_path / "rig.xml"
+    assert mjcf_cli.main(["-o", str(out), "-p", "initial_tilt_deg:=[5.8, 2.7]"]) == 0
+    model = mujoco.MjModel.from_xml_path(str(out))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("rest").id)
+    mujoco.mj_forward(model, data)
+    weight_n = 50.0 * 9.81
+    assert np.abs(data.qfrc_passive - data.qfrc_bias).max() < 1e-6 * weight_n  # at rest
+    assert mjcf_cli.main(["-p", "no_such_field:=1"]) == 2

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow  # separate processes with discovery
 
 BIN = Path(sys.executable).parent
 ALL_EXECUTABLES = {
-    "cable_rig_sim": {"cable_rig_sim"},
+    "cable_rig_sim": {"cable_rig_sim", "cable_rig_sim_mjcf"},
     "angle_sensor_sim": {"angle_sensor_sim"},
     "leveling_controller": {"leveling_controller"},
     "leveling_bag": {"bag_record", "bag_play", "bag_info", "bag_recover"},
