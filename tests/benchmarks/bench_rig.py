@@ -15,6 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from cable_rig_sim.engines import make_rig
 from cable_rig_sim.physics import CableRig, RigParams
 
 EPISODE_S = 20.0
@@ -22,9 +23,9 @@ STEP_S = 0.01
 LEVEL_M = (-0.0282, -0.0612)
 
 
-def episode(params: RigParams) -> float:
+def episode(params: RigParams, engine: str = "native") -> float:
     """Wall time of one lockstep episode as the runner does it (after construction)."""
-    rig = CableRig(params, seed=1)
+    rig = make_rig(engine, params, seed=1)
     sensor = Inclinometer(InclinometerParams(), seed=1)
     start = time.perf_counter()
     for k in range(round(EPISODE_S / STEP_S)):
@@ -68,6 +69,18 @@ def main() -> None:
             f"physics_dt_s={dt:<7g} real-time factor {EPISODE_S / wall:5.0f}x  "
             f"max |error| vs 0.5 ms: true tilt {err[:2].max():.4f} deg, "
             f"accelerometer angle {err[2:].max():.4f} deg{default}"
+        )
+    # The same episode on both engines, same run (issue: MuJoCo at least 50x real time).
+    walls = {e: min(episode(base, e) for _ in range(3)) for e in ("native", "mujoco")}
+    start = time.perf_counter()
+    make_rig("mujoco", base)
+    print(
+        f"MuJoCo rig construction (CoG for the tilt, statics, modes): {time.perf_counter() - start:.3f} s"
+    )
+    for e, wall in walls.items():
+        print(
+            f"engine {e:<6} episode real-time factor {EPISODE_S / wall:5.0f}x "
+            f"({wall / walls['native']:.2f}x the native engine's wall time)"
         )
 
 
