@@ -115,11 +115,10 @@ class MujocoRig:
         if x0 is None:
             x0 = np.array([0.0, 0.0, -p.rope_length_m - p.apex_height_m, 0.0, 0.0])
         rows = [2, 3, 4, 5, 6]  # forces along x, y, z and torques about body x, y
-        scale = np.array([1.0, 1.0, 1.0, 1.0, 1.0])
         x = x0.copy()
 
         def residual(v: np.ndarray) -> np.ndarray:
-            r: np.ndarray = self._generalised_force(self._table_qpos(v))[rows] * scale
+            r: np.ndarray = self._generalised_force(self._table_qpos(v))[rows]
             return r
 
         r = residual(x)
