@@ -43,6 +43,20 @@ def unit_step(
     return np.where(arrived, target, new_pos), np.where(arrived, 0.0, new_vel)
 
 
+def check_targets(target_pos_m: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Absolute targets [unit_x, unit_y] in m as an array (either engine's ``command``).
+
+    Raises:
+        ValueError: not exactly 2 values, or a value is not finite.
+    """
+    target = np.asarray(target_pos_m, dtype=float)
+    if target.shape != (2,):
+        raise ValueError(f"expected 2 targets [unit_x, unit_y] in m, got shape {target.shape}")
+    if not np.all(np.isfinite(target)):
+        raise ValueError(f"targets must be finite, got {target.tolist()}")
+    return target
+
+
 MAX_BACKLASH_MM = 10.0
 
 

@@ -24,8 +24,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from cable_rig_sim.params import RigParams
-from cable_rig_sim.statics import Bridle, point_masses, solve_bridle, total_mass_kg
+from cable_rig_sim.params import RigParams, total_mass_kg
+from cable_rig_sim.statics import Bridle, point_masses, solve_bridle
 
 _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
 

@@ -24,7 +24,7 @@ DIFFERENCES = {
     "native": "linearised about the exact rest pose; rigid bridle, massless hook, yaw held",
     "mujoco": (
         "nonlinear rigid body; elastic legs (their bounce near 16 Hz reaches the "
-        "accelerometer), a hook of 0.2 % of the load, free yaw; about 3x slower"
+        "accelerometer), a hook of 0.2 % of the load, free yaw; about 1.5x the native wall time"
     ),
 }
 

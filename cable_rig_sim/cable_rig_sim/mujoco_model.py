@@ -26,7 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cable_rig_sim.params import RigParams
+from cable_rig_sim.params import RigParams, corners_m, diagonals, total_mass_kg
 
 # The hook's mass as a share of the load: small enough to change the rocking inertia by
 # under 1 %, large enough that its mode on the legs (kHz for a lighter one) can be stepped.
@@ -45,50 +45,33 @@ CORNERS = ("A", "B", "C", "D")
 LEG_SLIDER = {"A": "x", "B": "y", "C": "x", "D": "y"}
 
 
-def load_mass_kg(p: RigParams) -> float:
-    """Everything the bridle carries: payload, added weights and both sliders."""
-    return p.payload_mass_kg + sum(w[0] for w in p.added_weights) + 2.0 * p.slider_mass_kg
-
-
-def corner_positions_m(p: RigParams) -> dict[str, np.ndarray]:
-    a, b = p.half_length_m, p.half_width_m
-    return {
-        "A": np.array([a, b, 0.0]),
-        "B": np.array([-a, b, 0.0]),
-        "C": np.array([-a, -b, 0.0]),
-        "D": np.array([a, -b, 0.0]),
-    }
-
-
-def diagonal_units(p: RigParams) -> np.ndarray:
-    """Rows e1 (C -> A, unit x) and e2 (D -> B, unit y), shape (2, 3)."""
-    a, b, d = p.half_length_m, p.half_width_m, p.half_diagonal_m
-    return np.array([[a, b, 0.0], [-a, b, 0.0]]) / d
-
-
 def slider_positions_m(p: RigParams, slider_m: Sequence[float] | np.ndarray) -> np.ndarray:
     """Body-frame slider positions (2, 3): a slider moves opposite to the leg it shortens."""
-    pos: np.ndarray = -np.asarray(slider_m, float)[:, None] * diagonal_units(p)
+    pos: np.ndarray = -np.asarray(slider_m, float)[:, None] * np.stack(diagonals(p))
     return pos
 
 
 def hook_mode_rad_s(p: RigParams) -> float:
     """Upper estimate of the hook's mode on the four legs, from the legs' stiffness alone."""
-    return math.sqrt(4.0 * p.leg_stiffness_n_per_m / (HOOK_MASS_SHARE * load_mass_kg(p)))
+    return math.sqrt(4.0 * p.leg_stiffness_n_per_m / (HOOK_MASS_SHARE * total_mass_kg(p)))
 
 
 def leg_damping_n_s_per_m(p: RigParams) -> float:
     """Damper of one taut leg giving the load's vertical bounce LEG_DAMPING_RATIO."""
     cos2 = (p.apex_height_m / p.leg_rest_length_m) ** 2  # legs' share along the vertical
     k_vertical = 4.0 * p.leg_stiffness_n_per_m * cos2
-    c_vertical = 2.0 * LEG_DAMPING_RATIO * math.sqrt(k_vertical * load_mass_kg(p))
+    c_vertical = 2.0 * LEG_DAMPING_RATIO * math.sqrt(k_vertical * total_mass_kg(p))
     return c_vertical / (4.0 * cos2)
 
 
+def steps_per_substep(p: RigParams, substep_s: float) -> int:
+    """MuJoCo steps in one units' step of substep_s: omega_hook * dt <= HOOK_OMEGA_DT."""
+    return max(1, math.ceil(substep_s * hook_mode_rad_s(p) / HOOK_OMEGA_DT))
+
+
 def timestep_s(p: RigParams) -> float:
-    """MuJoCo step: an integer fraction of the units' step, omega_hook * dt <= HOOK_OMEGA_DT."""
-    n = math.ceil(p.physics_dt_s * hook_mode_rad_s(p) / HOOK_OMEGA_DT)
-    return p.physics_dt_s / max(n, 1)
+    """MuJoCo step at the units' longest step ``physics_dt_s``."""
+    return p.physics_dt_s / steps_per_substep(p, p.physics_dt_s)
 
 
 def _v(values: Sequence[float] | np.ndarray) -> str:
@@ -103,7 +86,7 @@ def mjcf(
     The table starts level with the hook straight below the trolley; `MujocoRig` moves it
     to its static equilibrium, which ``rest_qpos`` (if given) stores as the keyframe "rest".
     """
-    m_load = load_mass_kg(p)
+    m_load = total_mass_kg(p)
     m_hook = HOOK_MASS_SHARE * m_load
     rope = p.rope_length_m
     apex = p.apex_height_m
@@ -111,7 +94,7 @@ def mjcf(
     m = p.payload_mass_kg
     inertia = (m * rx**2, m * ry**2, m * (rx**2 + ry**2))  # yaw: a plate-like guess, no effect
     sites = ['<site name="imu" pos="0 0 0" size="0.02" rgba="0.9 0.6 0.1 1"/>']
-    for name, pos in corner_positions_m(p).items():
+    for name, pos in zip(CORNERS, corners_m(p), strict=True):
         sites.append(f'<site name="corner_{name}" pos="{_v(pos)}" size="0.012"/>')
     for axis, pos in zip("xy", slider_positions_m(p, [0.0, 0.0]), strict=True):
         sites.append(

@@ -16,8 +16,17 @@ import mujoco
 import numpy as np
 
 from cable_rig_sim import mujoco_model
-from cable_rig_sim.actuators import backlash, check_backlash_mm, unit_step
-from cable_rig_sim.params import KEEP, Keep, RigParams, StaticsError, Weight, payload_params
+from cable_rig_sim.actuators import backlash, check_backlash_mm, check_targets, unit_step
+from cable_rig_sim.params import (
+    KEEP,
+    Keep,
+    RigParams,
+    StaticsError,
+    Weight,
+    diagonals,
+    payload_params,
+    total_mass_kg,
+)
 
 # Degrees of freedom: rope_x, rope_y (hinges at the trolley), then the table's free joint:
 # linear velocity of the body origin in world axes (2, 3, 4), angular in body axes (5, 6, 7).
@@ -67,7 +76,7 @@ class MujocoRig:
         self._accel = m.sensor("inclinometer").adr[0]
         self._leg_rest_m = params.leg_rest_length_m + params.half_diagonal_m
         self._leg_damping = mujoco_model.leg_damping_n_s_per_m(params)
-        self._diag = mujoco_model.diagonal_units(params)
+        self._diag = np.stack(diagonals(params))  # rows e1, e2
         if params.initial_tilt_deg is not None:
             cog[:2] = self._cog_for_tilt(np.radians(params.initial_tilt_deg), cog)
         self.cog_offset_m: tuple[float, float, float] = (
@@ -122,7 +131,7 @@ class MujocoRig:
             return r
 
         r = residual(x)
-        weight_n = mujoco_model.load_mass_kg(p) * p.gravity_m_s2
+        weight_n = total_mass_kg(p) * p.gravity_m_s2
         for _ in range(200):
             if np.max(np.abs(r)) < 1e-9 * weight_n:
                 return self._table_qpos(x)
@@ -170,7 +179,7 @@ class MujocoRig:
         m, d = self.model, self.data
         p = self.params
         saved = m.dof_damping.copy(), m.opt.timestep
-        mass = mujoco_model.load_mass_kg(p)
+        mass = total_mass_kg(p)
         lever = p.apex_height_m - p.cog_offset_m[2]
         inertia = mass * max(p.payload_gyration_radius_m) ** 2 + mass * lever**2
         m.dof_damping[_TRANS] = 2.0 * math.sqrt(4.0 * p.leg_stiffness_n_per_m * mass)
@@ -209,11 +218,10 @@ class MujocoRig:
         # Linear start: G straight below a hook above the table centre.
         basis = np.stack([self._diag[1][:2], self._diag[0][:2]])
         gxy = np.linalg.solve(basis, -rho * np.sin(target_rad))
-        x_guess = None
 
         def tilt(g: np.ndarray) -> np.ndarray:
             self.model.body_ipos[table, :2] = g
-            return self._tilt_of_qpos(self._equilibrium(np.zeros(2), x_guess))
+            return self._tilt_of_qpos(self._equilibrium(np.zeros(2)))
 
         for _ in range(20):
             t0 = tilt(gxy)
@@ -310,13 +318,8 @@ class MujocoRig:
         Raises:
             ValueError: not exactly 2 values, or a value is not finite.
         """
-        target = np.asarray(target_pos_m, dtype=float)
-        if target.shape != (2,):
-            raise ValueError(f"expected 2 targets [unit_x, unit_y] in m, got shape {target.shape}")
-        if not np.all(np.isfinite(target)):
-            raise ValueError(f"targets must be finite, got {target.tolist()}")
         stroke = self.params.unit_stroke_m
-        self._target = np.clip(target, -stroke, stroke)
+        self._target = np.clip(check_targets(target_pos_m), -stroke, stroke)
         return self._target.copy()
 
     def kick(
@@ -327,11 +330,10 @@ class MujocoRig:
         """Add an impulse: horizontal CoG velocity and rotation rate (about world x, y)."""
         d = self.data
         rot = d.xmat[self._table].reshape(3, 3)
-        omega_world = rot @ d.qvel[_ROT] + np.array([*angular_velocity_rad_s, 0.0])
-        v_cog = np.array([*cog_velocity_m_s, 0.0])
+        d_omega = np.array([*angular_velocity_rad_s, 0.0])  # world axes
         origin_from_cog = d.xpos[self._table] - d.subtree_com[self._table]
-        d.qvel[_TRANS] += v_cog + np.cross(omega_world - rot @ d.qvel[_ROT], origin_from_cog)
-        d.qvel[_ROT] = rot.T @ omega_world
+        d.qvel[_TRANS] += np.array([*cog_velocity_m_s, 0.0]) + np.cross(d_omega, origin_from_cog)
+        d.qvel[_ROT] += rot.T @ d_omega  # the free joint's rotation rate is in body axes
         mujoco.mj_forward(self.model, d)
 
     def payload_params(
@@ -388,7 +390,7 @@ class MujocoRig:
         p = self.params
         n_sub = max(1, math.ceil(dt_s / p.physics_dt_s - 1e-9))
         h = dt_s / n_sub
-        n_mj = max(1, math.ceil(h * mujoco_model.hook_mode_rad_s(p) / mujoco_model.HOOK_OMEGA_DT))
+        n_mj = mujoco_model.steps_per_substep(p, h)
         m, d = self.model, self.data
         m.opt.timestep = h / n_mj
         play = np.full(2, self.unit_backlash_mm * 1e-3)

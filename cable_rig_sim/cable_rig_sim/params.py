@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import cast
 
+import numpy as np
+
 from leveling_common.validation import all_finite, non_negative_finite, positive_finite
 
 # Weight entries are (mass_kg, x_m, y_m, z_m) in the body frame.
@@ -179,3 +181,21 @@ def payload_params(
         added_weights=cast("tuple[Weight, ...]", weights),
         payload_mass_kg=mass_kg,
     )
+
+
+# Geometry and load that both engines take from the parameters (no physics).
+def corners_m(p: RigParams) -> np.ndarray:
+    """Leg anchor corners A, B, C, D in the body frame, shape (4, 3)."""
+    a, b = p.half_length_m, p.half_width_m
+    return np.array([[a, b, 0.0], [-a, b, 0.0], [-a, -b, 0.0], [a, -b, 0.0]])
+
+
+def diagonals(p: RigParams) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors e1 (C->A, diagonal of unit x) and e2 (D->B, diagonal of unit y)."""
+    a, b, d = p.half_length_m, p.half_width_m, p.half_diagonal_m
+    return np.array([a, b, 0.0]) / d, np.array([-a, b, 0.0]) / d
+
+
+def total_mass_kg(p: RigParams) -> float:
+    """Mass carried by the bridle: payload, added weights and both sliders."""
+    return p.payload_mass_kg + sum(w[0] for w in p.added_weights) + 2.0 * p.slider_mass_kg

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cable_rig_sim.actuators import check_targets
 from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.dynamics import BodyModel
 from cable_rig_sim.params import KEEP, Keep, RigParams, Weight, payload_params
@@ -68,12 +69,7 @@ class CableRig:
         Raises:
             ValueError: not exactly 2 values, or a value is not finite.
         """
-        target = np.asarray(target_pos_m, dtype=float)
-        if target.shape != (2,):
-            raise ValueError(f"expected 2 targets [unit_x, unit_y] in m, got shape {target.shape}")
-        if not np.all(np.isfinite(target)):
-            raise ValueError(f"targets must be finite, got {target.tolist()}")
-        accepted: np.ndarray = self._batch.command(target[None])[0]
+        accepted: np.ndarray = self._batch.command(check_targets(target_pos_m)[None])[0]
         return accepted
 
     def kick(

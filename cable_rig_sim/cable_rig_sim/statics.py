@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from cable_rig_sim.params import RigParams, StaticsError
+from cable_rig_sim.params import RigParams, StaticsError, corners_m, diagonals, total_mass_kg
 
 
 @dataclass(frozen=True)
@@ -28,27 +28,10 @@ class StaticPose:
     tilt_rad: np.ndarray  # (N, 2) [theta_x, theta_y] read at rest
 
 
-def corners_m(p: RigParams) -> np.ndarray:
-    """Leg anchor corners A, B, C, D in the body frame, shape (4, 3)."""
-    a, b = p.half_length_m, p.half_width_m
-    return np.array([[a, b, 0.0], [-a, b, 0.0], [-a, -b, 0.0], [a, -b, 0.0]])
-
-
-def diagonals(p: RigParams) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors e1 (C->A, diagonal of unit x) and e2 (D->B, diagonal of unit y)."""
-    a, b, d = p.half_length_m, p.half_width_m, p.half_diagonal_m
-    return np.array([a, b, 0.0]) / d, np.array([-a, b, 0.0]) / d
-
-
 def tilt_from_up(p: RigParams, up: np.ndarray) -> np.ndarray:
     """[theta_x, theta_y] in rad from the up vector(s): theta_y about D2 via e1, theta_x via e2."""
     e1, e2 = diagonals(p)
     return np.stack([np.arcsin(up @ e2), np.arcsin(up @ e1)], axis=-1)
-
-
-def total_mass_kg(p: RigParams) -> float:
-    """Mass carried by the bridle: payload, added weights and both sliders."""
-    return p.payload_mass_kg + sum(w[0] for w in p.added_weights) + 2.0 * p.slider_mass_kg
 
 
 def point_masses(

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
-from cable_rig_sim.params import StaticsError
+from cable_rig_sim.params import StaticsError, diagonals
 from cable_rig_sim.physics import CableRig, RigParams
-from cable_rig_sim.statics import diagonals, solve_statics
+from cable_rig_sim.statics import solve_statics
 from leveling_common.interface import (
     INCLINATION,
     JOINT_NAMES,

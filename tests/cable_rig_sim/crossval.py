@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from angle_sensor_sim.model import Inclinometer, InclinometerParams
 from cable_rig_sim.mujoco_rig import MujocoRig
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.physics import CableRig
@@ -53,13 +54,17 @@ def levelling_position_m(rig: Rig) -> np.ndarray:
 
 def record(rig: Rig, seconds: float, dt_s: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """True tilt and accelerometer angle [theta_x, theta_y] (deg), every dt_s, for seconds."""
-    e = np.array([[-rig.params.half_length_m, rig.params.half_width_m, 0.0],
-                  [rig.params.half_length_m, rig.params.half_width_m, 0.0]]) / rig.params.half_diagonal_m  # fmt: skip
+    p = rig.params
+    ideal = Inclinometer(
+        InclinometerParams(
+            half_length_m=p.half_length_m, half_width_m=p.half_width_m, gravity_m_s2=p.gravity_m_s2
+        )
+    )
     true, sensed = [], []
     for _ in range(round(seconds / dt_s)):
         rig.step(dt_s)
         true.append(np.degrees(rig.true_tilt_rad))
-        sensed.append(np.degrees(np.arcsin(e @ rig.specific_force_m_s2 / rig.params.gravity_m_s2)))
+        sensed.append(ideal.raw_angles_deg(rig.specific_force_m_s2))
     return np.array(true), np.array(sensed)
 
 

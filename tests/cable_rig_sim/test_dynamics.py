@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from cable_rig_sim.params import diagonals
 from cable_rig_sim.physics import CableRig, RigParams
-from cable_rig_sim.statics import diagonals, resolve_cog_offset, solve_statics
+from cable_rig_sim.statics import resolve_cog_offset, solve_statics
 
 G = 9.81
 
