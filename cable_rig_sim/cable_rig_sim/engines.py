@@ -1,4 +1,5 @@
-"""The rig's two engines behind one interface: `make_rig(engine, params, seed, backlash)`.
+"""The rig's two engines behind one interface: `make_rig(engine, params, seed, backlash)`,
+and N rigs of one engine as a batch for closed-loop episodes: `make_batch`.
 
 Both give the same commands, outputs and payload changes (docs/rig.md "Two engines"); the
 MuJoCo one is imported only when asked for, so the native path needs no mujoco wheel.
@@ -6,16 +7,19 @@ MuJoCo one is imported only when asked for, so the native path needs no mujoco w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, TypeAlias
 
 from cable_rig_sim.params import RigParams
 
 if TYPE_CHECKING:
-    from cable_rig_sim.mujoco_rig import MujocoRig
+    from cable_rig_sim.batch import RigBatch
+    from cable_rig_sim.mujoco_rig import MujocoBatch, MujocoRig
     from cable_rig_sim.physics import CableRig
 
     # Either engine's rig; import it under TYPE_CHECKING (importing mujoco takes a while).
     Rig: TypeAlias = CableRig | MujocoRig
+    Batch: TypeAlias = RigBatch | MujocoBatch
 
 ENGINES = ("native", "mujoco")
 
@@ -27,6 +31,10 @@ DIFFERENCES = {
         "accelerometer), a hook of 0.2 % of the load, free yaw; about 1.5x the native wall time"
     ),
 }
+
+
+def unknown_engine(engine: object) -> ValueError:
+    return ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
 
 
 def make_rig(engine: str, params: RigParams, seed: int = 0, unit_backlash_mm: float = 0.0) -> Rig:
@@ -44,4 +52,27 @@ def make_rig(engine: str, params: RigParams, seed: int = 0, unit_backlash_mm: fl
         from cable_rig_sim.mujoco_rig import MujocoRig
 
         return MujocoRig(params, seed, unit_backlash_mm=unit_backlash_mm)
-    raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    raise unknown_engine(engine)
+
+
+def make_batch(
+    engine: str,
+    params: Sequence[RigParams],
+    seeds: Sequence[int],
+    unit_backlash_mm: Sequence[float] | None = None,
+) -> Batch:
+    """N rigs on ``engine``, row i of ``params[i]`` with ``seeds[i]``.
+
+    Raises:
+        ValueError: an unknown engine, lengths that differ, or from the parameters.
+        StaticsError: a rig cannot be built.
+    """
+    if engine == "native":
+        from cable_rig_sim.batch import RigBatch
+
+        return RigBatch(params, seeds, unit_backlash_mm=unit_backlash_mm)
+    if engine == "mujoco":
+        from cable_rig_sim.mujoco_rig import MujocoBatch
+
+        return MujocoBatch(params, seeds, unit_backlash_mm)
+    raise unknown_engine(engine)

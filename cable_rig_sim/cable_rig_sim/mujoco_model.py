@@ -92,7 +92,9 @@ def mjcf(
     apex = p.apex_height_m
     rx, ry = p.payload_gyration_radius_m
     m = p.payload_mass_kg
-    inertia = (m * rx**2, m * ry**2, m * (rx**2 + ry**2))  # yaw: a plate-like guess, no effect
+    # Yaw: a thin plate's, the limit A + B = C of a rigid body, a hair inside it so that
+    # MuJoCo's check of that inequality survives rounding (the native engine holds yaw).
+    inertia = (m * rx**2, m * ry**2, m * (rx**2 + ry**2) * (1.0 - 1e-9))
     sites = ['<site name="imu" pos="0 0 0" size="0.02" rgba="0.9 0.6 0.1 1"/>']
     for name, pos in zip(CORNERS, corners_m(p), strict=True):
         sites.append(f'<site name="corner_{name}" pos="{_v(pos)}" size="0.012"/>')

@@ -9,6 +9,7 @@ modes come from MuJoCo's mass matrix and the finite-difference stiffness of its 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -32,6 +33,9 @@ from cable_rig_sim.params import (
 # linear velocity of the body origin in world axes (2, 3, 4), angular in body axes (5, 6, 7).
 _TRANS = slice(2, 5)
 _ROT = slice(5, 8)
+# Off inside a step: the sensors (read after it) and the constraint solver (the model has no
+# contacts, limits or equalities).
+_SKIPPED_IN_STEPS = mujoco.mjtDisableBit.mjDSBL_SENSOR | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
 
 
 def _quat_wxyz(rotvec: np.ndarray) -> np.ndarray:
@@ -40,6 +44,29 @@ def _quat_wxyz(rotvec: np.ndarray) -> np.ndarray:
         return np.array([1.0, 0.0, 0.0, 0.0])
     axis = rotvec / angle
     return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
+
+
+def _units(
+    u_m: np.ndarray,
+    v_m_s: np.ndarray,
+    slider_m: np.ndarray,
+    target_m: np.ndarray,
+    h_s: float,
+    speed_limit_m_s: np.ndarray | float,
+    accel_limit_m_s2: np.ndarray | float,
+    play_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The units' position loop and lead-screw play over one substep, elementwise: new
+    motor positions, velocities and slider positions."""
+    u, v = unit_step(u_m, v_m_s, target_m, h_s, speed_limit_m_s, accel_limit_m_s2)
+    return u, v, backlash(slider_m, u, play_m)
+
+
+def _rows(ids: list[int]) -> slice:
+    """The slice of consecutive rows ``ids``."""
+    if ids != list(range(ids[0], ids[0] + len(ids))):
+        raise AssertionError(f"rows {ids} are not consecutive")
+    return slice(ids[0], ids[0] + len(ids))
 
 
 class MujocoRig:
@@ -71,12 +98,17 @@ class MujocoRig:
         # Sites and inertial frames that coincide with their body's frame at compile time are
         # flagged "same frame" and their offsets ignored: these move, so clear the flags.
         m.site_sameframe[self._slider_sites] = 0
+        # The sliders' rows as slices (the two are declared one after the other): a write to
+        # a slice costs a fraction of a fancy-indexed one, and this runs every MuJoCo step.
+        self._site_rows = _rows(self._slider_sites)
+        self._body_rows = _rows(self._slider_bodies) if self._slider_bodies else None
         m.body_sameframe[self._table] = 0
-        self._legs = [m.tendon(f"leg_{c}").id for c in mujoco_model.CORNERS]
+        self._legs = _rows([m.tendon(f"leg_{c}").id for c in mujoco_model.CORNERS])
         self._accel = m.sensor("inclinometer").adr[0]
         self._leg_rest_m = params.leg_rest_length_m + params.half_diagonal_m
         self._leg_damping = mujoco_model.leg_damping_n_s_per_m(params)
         self._diag = np.stack(diagonals(params))  # rows e1, e2
+        self._slider_dirs = mujoco_model.slider_positions_m(params, np.ones(2))  # per metre
         if params.initial_tilt_deg is not None:
             cog[:2] = self._cog_for_tilt(np.radians(params.initial_tilt_deg), cog)
         self.cog_offset_m: tuple[float, float, float] = (
@@ -88,10 +120,13 @@ class MujocoRig:
         self._set_damping()
 
     def _set_sliders(self, slider_m: np.ndarray) -> None:
-        pos = mujoco_model.slider_positions_m(self.params, slider_m)
-        self.model.site_pos[self._slider_sites] = pos
-        if self._slider_bodies:
-            self.model.body_pos[self._slider_bodies] = pos
+        self._place_sliders(mujoco_model.slider_positions_m(self.params, slider_m))
+
+    def _place_sliders(self, pos: np.ndarray) -> None:
+        """Slider sites (and their masses) at body-frame positions pos (2, 3)."""
+        self.model.site_pos[self._site_rows] = pos
+        if self._body_rows is not None:
+            self.model.body_pos[self._body_rows] = pos
 
     def _generalised_force(self, qpos: np.ndarray) -> np.ndarray:
         """Passive (tendon) minus bias (gravity) forces at rest in configuration qpos."""
@@ -286,6 +321,17 @@ class MujocoRig:
         """This rig's MJCF: its payload CoG as resolved, its rest pose as keyframe "rest"."""
         return mujoco_model.mjcf(self.params, self.cog_offset_m, self._rest_qpos.tolist())
 
+    def replica(self, seed: int, unit_backlash_mm: float = 0.0) -> MujocoRig:
+        """A rig of the same params from this one's model and statics (no solving), with
+        its own seed and play, at t = 0. Call it before stepping this rig: stepping
+        changes the model's slider sites and leg damping, which `reset` restores only in
+        part (the damping follows the legs again from the first step)."""
+        twin = copy.deepcopy(self)
+        twin._seed = int(seed)
+        twin.unit_backlash_mm = float(check_backlash_mm([unit_backlash_mm])[0])
+        twin.reset()
+        return twin
+
     # ----------------------------------------------------------------- state
     @property
     def mode_frequencies_hz(self) -> np.ndarray:
@@ -385,33 +431,60 @@ class MujocoRig:
     # ----------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
         """Advance by dt_s: the units' loop at substeps <= physics_dt_s, MuJoCo below that."""
-        if not (math.isfinite(dt_s) and dt_s > 0.0):
-            raise ValueError(f"dt_s must be a positive finite number, got {dt_s}")
+        h, n_sub = self._substeps(dt_s)
         p = self.params
-        n_sub = max(1, math.ceil(dt_s / p.physics_dt_s - 1e-9))
-        h = dt_s / n_sub
-        n_mj = mujoco_model.steps_per_substep(p, h)
-        m, d = self.model, self.data
-        m.opt.timestep = h / n_mj
         play = np.full(2, self.unit_backlash_mm * 1e-3)
         for _ in range(n_sub):
-            start = self._slider.copy()
-            self._u, self._v = unit_step(
-                self._u, self._v, self._target, h, p.unit_speed_limit_mps, p.unit_accel_limit_mps2
+            start = self._slider
+            self._u, self._v, self._slider = _units(
+                self._u,
+                self._v,
+                self._slider,
+                self._target,
+                h,
+                p.unit_speed_limit_mps,
+                p.unit_accel_limit_mps2,
+                play,
             )
-            self._slider = backlash(self._slider, self._u, play)
-            self._gust()
-            taut = self.data.ten_length[self._legs] > self._leg_rest_m
-            m.tendon_damping[self._legs] = self._leg_damping * taut  # tension only
-            moving = not np.array_equal(start, self._slider)
-            for j in range(n_mj):
-                if moving:  # the slider moves linearly over the substep: its midpoint per step
-                    self._set_sliders(start + (self._slider - start) * ((j + 0.5) / n_mj))
+            self._advance(start, h)
+        self._finish(dt_s)
+
+    def _substeps(self, dt_s: float) -> tuple[float, int]:
+        """The units' substep h <= physics_dt_s and how many make dt_s."""
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s must be a positive finite number, got {dt_s}")
+        n_sub = max(1, math.ceil(dt_s / self.params.physics_dt_s - 1e-9))
+        return dt_s / n_sub, n_sub
+
+    def _advance(self, slider_start_m: np.ndarray, h_s: float) -> None:
+        """MuJoCo over one units' substep of h_s, the sliders going from slider_start_m to
+        where the units have just put them."""
+        m, d = self.model, self.data
+        n_mj = mujoco_model.steps_per_substep(self.params, h_s)
+        m.opt.timestep = h_s / n_mj
+        self._gust()
+        taut = d.ten_length[self._legs] > self._leg_rest_m
+        m.tendon_damping[self._legs] = self._leg_damping * taut  # tension only
+        # Sensors are read once, after the step (`_finish`); none in between.
+        m.opt.disableflags |= _SKIPPED_IN_STEPS
+        try:
+            move = self._slider - slider_start_m
+            if not move.any():
+                mujoco.mj_step(m, d, nstep=n_mj)
+                return
+            # The sliders move linearly over the substep: each MuJoCo step sees its midpoint.
+            frac = (np.arange(n_mj) + 0.5) / n_mj
+            path = slider_start_m + frac[:, None] * move
+            for pos in path[:, :, None] * self._slider_dirs:  # (n_mj, 2, 3)
+                self._place_sliders(pos)
                 mujoco.mj_step(m, d)
-            if moving:
-                self._set_sliders(self._slider)
+            self._place_sliders(self._slider[:, None] * self._slider_dirs)
+        finally:
+            m.opt.disableflags &= ~_SKIPPED_IN_STEPS
+
+    def _finish(self, dt_s: float) -> None:
         self._time_s += dt_s
-        mujoco.mj_forward(m, d)  # outputs of the state reached, not the one stepped from
+        mujoco.mj_forward(self.model, self.data)  # outputs of the state reached
 
     def _gust(self) -> None:
         """Random horizontal force on the load's centre of gravity, held over a substep."""
@@ -503,3 +576,81 @@ class MujocoRig:
     @property
     def added_weights(self) -> tuple[Weight, ...]:
         return self.params.added_weights
+
+
+class MujocoBatch:
+    """N MuJoCo rigs, one MjData each, behind the part of `RigBatch` that episodes use.
+
+    MuJoCo steps one model per call, so the rigs step one after the other; what batching
+    buys here is that the sensors and the policies around them run as arrays. A row's
+    numbers are those of the same rig alone, exactly.
+    """
+
+    engine = "mujoco"
+
+    def __init__(
+        self,
+        params: Sequence[RigParams],
+        seeds: Sequence[int],
+        unit_backlash_mm: Sequence[float] | None = None,
+    ) -> None:
+        play = [0.0] * len(params) if unit_backlash_mm is None else list(unit_backlash_mm)
+        if not (len(params) == len(seeds) == len(play)) or not params:
+            raise ValueError(
+                f"need one seed and backlash per rig, got {len(params)} rigs, "
+                f"{len(seeds)} seeds, {len(play)} backlash values"
+            )
+        if len({p.physics_dt_s for p in params}) != 1:
+            raise ValueError("all rigs of a batch must share physics_dt_s")
+        built: dict[RigParams, MujocoRig] = {}  # rows of equal params share one solve
+        self.rigs = []
+        for p, seed, b in zip(params, seeds, play, strict=True):
+            first = built.get(p)
+            self.rigs.append(MujocoRig(p, seed, b) if first is None else first.replica(seed, b))
+            built.setdefault(p, self.rigs[-1])
+        self._vmax = np.array([[p.unit_speed_limit_mps] * 2 for p in params])
+        self._amax = np.array([[p.unit_accel_limit_mps2] * 2 for p in params])
+        self._play = np.array([[r.unit_backlash_mm * 1e-3] * 2 for r in self.rigs])
+
+    @property
+    def n(self) -> int:
+        return len(self.rigs)
+
+    @property
+    def time_s(self) -> float:
+        return self.rigs[0].time_s
+
+    def step(self, dt_s: float) -> None:
+        """Every rig by dt_s: the units' loops of all rigs as one array step per substep."""
+        h, n_sub = self.rigs[0]._substeps(dt_s)
+        rigs = self.rigs
+        u = np.array([r._u for r in rigs])
+        v = np.array([r._v for r in rigs])
+        slider = np.array([r._slider for r in rigs])
+        target = np.array([r._target for r in rigs])
+        for _ in range(n_sub):
+            start = slider
+            u, v, slider = _units(u, v, slider, target, h, self._vmax, self._amax, self._play)
+            for i, r in enumerate(rigs):
+                r._u, r._v, r._slider = u[i], v[i], slider[i]
+                r._advance(start[i], h)
+        for r in rigs:
+            r._finish(dt_s)
+
+    def command(self, target_m: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Set absolute targets (N, 2) in m (or for ``rows`` only); returns them clamped."""
+        index = range(self.n) if rows is None else rows
+        return np.array([self.rigs[i].command(t) for i, t in zip(index, target_m, strict=True)])
+
+    @property
+    def u(self) -> np.ndarray:
+        """Motor (encoder) positions (N, 2) in m."""
+        return np.array([rig.unit_pos_m for rig in self.rigs])
+
+    @property
+    def specific_force_m_s2(self) -> np.ndarray:
+        return np.array([rig.specific_force_m_s2 for rig in self.rigs])
+
+    @property
+    def true_tilt_rad(self) -> np.ndarray:
+        return np.array([rig.true_tilt_rad for rig in self.rigs])

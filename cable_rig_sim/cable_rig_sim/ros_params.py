@@ -17,7 +17,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from cable_rig_sim.engines import ENGINES
+from cable_rig_sim.engines import ENGINES, unknown_engine
 from cable_rig_sim.params import RigParams
 from leveling_common.interface import JOINT_NAMES
 from leveling_common.params import Param, Type, param
@@ -90,7 +90,7 @@ class RigNodeConfig:
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
-            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+            raise unknown_engine(self.engine)
         positive_finite(self, "imu_rate_hz", "real_time_factor", "diagnostics_period_s")
         positive_finite(self, "command_owner_timeout_s")
         distinct_names(self, "joint_names", 2)
