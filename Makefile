@@ -46,15 +46,21 @@ bench: venv
 soak: venv
 	$(PY) -m tests.soak $(SOAK_ARGS)
 
-# The paper's protocol, the payload sweep, the powered study and docs/results.md. The study
-# resumes from out/study (docs/study.md); a change of the simulating code or the model reruns
-# it whole. About 10 minutes on 2 cores.
+# The paper's protocol, the payload sweep, the powered study and docs/results.md, on the
+# native engine and again on MuJoCo (the protocol, the sweep and four study conditions). The
+# studies resume from out/ (docs/study.md); a change of the simulating code or the model
+# reruns them whole. About 25 minutes native and 50 MuJoCo on 2 cores.
+MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --out out/study
+	$(VENV)/bin/leveling-experiment paper --engine mujoco --out out/mujoco/paper
+	$(VENV)/bin/leveling-experiment sweep --engine mujoco --out out/mujoco/sweep
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --spec $(MUJOCO_STUDY) \
+		--out out/mujoco/study
 	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --study out/study \
-		--out docs/results.md
+		--mujoco out/mujoco --out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis

@@ -8,7 +8,9 @@ build specs and read results. `simulate` steps all episodes of a call at once as
 leveling_controller.policy.PolicyBatch: the same code the nodes and the lockstep runner run
 with N = 1). An episode's numbers depend only on its own spec and seed: they equal the same
 episode run alone, exactly for a batch of the same composition and to rounding (about 1e-13
-deg, from the network's matrix products over the batch) for any other split.
+deg, from the network's matrix products over the batch) for any other split. On the
+MuJoCo engine (``engine="mujoco"``) the rigs are one MjData each (mujoco_rig.MujocoBatch),
+stepped in turn; the sensors and policies around them are batched the same way.
 
     result = simulate([EpisodeSpec("t2fnn", (5.8, 2.7), seed=1)])
     result.settle_s[0], result.true_deg[0]        # s, (K, 2) deg every sample_period_s
@@ -25,7 +27,7 @@ from typing import ClassVar, Protocol, TypeVar, cast
 import numpy as np
 
 from angle_sensor_sim.model import InclinometerBatch, InclinometerParams, SensorErrors
-from cable_rig_sim.batch import RigBatch
+from cable_rig_sim.engines import make_batch
 from cable_rig_sim.physics import RigParams
 from leveling_controller.policy import InverseModel, PolicyBatch, load_inverse_model
 from leveling_evaluation.lockstep import EpisodeConfig, run_episode
@@ -66,6 +68,7 @@ class EpisodeSpec:
     drift_deg_per_sqrt_s: float = 0.0  # inclinometer bias random walk, off by default
     misalignment_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sensor frame rotation
     duration_s: float = 20.0
+    engine: str = "native"  # the rig's engine, "native" or "mujoco" (cable_rig_sim.engines)
     rig: tuple[tuple[str, object], ...] = field(default=())
     sensor: tuple[tuple[str, object], ...] = field(default=())
 
@@ -88,6 +91,7 @@ class EpisodeSpec:
             duration_s=self.duration_s,
             seed=self.seed,
             unit_backlash_mm=self.unit_backlash_mm,
+            engine=self.engine,
             sensor_errors=SensorErrors(
                 self.drift_deg_per_sqrt_s,
                 # tuple() takes a list too; the cast states the length, which SensorErrors checks.
@@ -132,15 +136,15 @@ class BatchResult:
 def simulate(specs: Sequence[EpisodeSpec], sample_period_s: float = 0.1) -> BatchResult:
     """Run every spec, all at once as arrays; all must share duration_s.
 
-    Episodes whose rigs differ in ``physics_dt_s`` run as separate batches.
+    Episodes whose rigs differ in engine or ``physics_dt_s`` run as separate batches.
     """
     configs = _configs(specs)
-    order = sorted(range(len(specs)), key=lambda i: configs[i].rig.physics_dt_s)
-    groups: dict[float, list[int]] = {}
-    for i in order:
-        groups.setdefault(configs[i].rig.physics_dt_s, []).append(i)
+    groups: dict[tuple[str, float], list[int]] = {}
+    for i, c in enumerate(configs):
+        groups.setdefault((c.engine, c.rig.physics_dt_s), []).append(i)
     parts = {}
-    for rows in groups.values():
+    for key in sorted(groups):
+        rows = groups[key]
         parts[rows[0]] = (rows, _run_batch([specs[i] for i in rows], [configs[i] for i in rows]))
     cfg = configs[0]
     every = max(1, round(sample_period_s / cfg.physics_dt_s))
@@ -173,8 +177,8 @@ def _run_batch(
     models = [network(*k) for k in keys]
     index = [keys.index((s.model_path, s.network)) for s in specs]
     seeds = [c.seed for c in configs]
-    rig = RigBatch(
-        [c.rig for c in configs], seeds, unit_backlash_mm=[c.unit_backlash_mm for c in configs]
+    rig = make_batch(
+        configs[0].engine, [c.rig for c in configs], seeds, [c.unit_backlash_mm for c in configs]
     )
     sensor = InclinometerBatch(
         [c.sensor for c in configs], seeds, [c.sensor_errors for c in configs]

@@ -17,14 +17,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams, SensorErrors
-from cable_rig_sim.physics import CableRig, RigParams
+from cable_rig_sim.engines import ENGINES, make_rig, unknown_engine
+from cable_rig_sim.params import RigParams
 from leveling_common.validation import positive_finite
 from leveling_controller.policy import Decision, InverseModel, LevelingPolicy, PolicyConfig
+
+if TYPE_CHECKING:
+    from cable_rig_sim.engines import Rig
 
 __all__ = [
     "Controller",
@@ -61,9 +65,12 @@ class EpisodeConfig:
     seed: int = 0
     unit_backlash_mm: float = 0.0  # lead-screw play of the units (docs/rig.md), off
     sensor_errors: SensorErrors = field(default_factory=SensorErrors)  # drift, misalignment
+    engine: str = "native"  # the rig's engine (cable_rig_sim.engines)
 
     def __post_init__(self) -> None:
         positive_finite(self, "duration_s", "physics_dt_s", "control_rate_hz")
+        if self.engine not in ENGINES:
+            raise unknown_engine(self.engine)
 
 
 @dataclass(frozen=True)
@@ -124,7 +131,7 @@ def settling_time_s(t_s: np.ndarray, theta_deg: np.ndarray, tol_deg: float = 0.2
 
 
 def run_loop(
-    rig: CableRig,
+    rig: Rig,
     sensor: Inclinometer,
     controller: Controller,
     duration_s: float,
@@ -186,7 +193,7 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode from rest: a fresh rig, sensor and LevelingPolicy running ``model``."""
     cfg = config or EpisodeConfig()
-    rig = CableRig(cfg.rig, seed=cfg.seed, unit_backlash_mm=cfg.unit_backlash_mm)
+    rig = make_rig(cfg.engine, cfg.rig, cfg.seed, cfg.unit_backlash_mm)
     sensor = Inclinometer(cfg.sensor, seed=cfg.seed, errors=cfg.sensor_errors)
     policy = LevelingPolicy(model, cfg.policy)
     return run_loop(

@@ -91,3 +91,29 @@ def test_bad_specs_are_refused() -> None:
         simulate([EpisodeSpec("t2fnn", (1.0, 1.0)), EpisodeSpec("t2fnn", (1.0, 1.0), duration_s=5)])
     with pytest.raises(ValueError, match="unit_backlash_mm"):
         simulate([EpisodeSpec("t2fnn", (1.0, 1.0), unit_backlash_mm=-1.0)])
+
+
+def test_on_mujoco_a_batched_episode_equals_it_alone_and_engines_mix_in_one_call() -> None:
+    """MuJoCo rows equal the same episodes alone (one MujocoRig each); a call may mix engines,
+    and a row of equal params but another seed (a replica of the first rig) has its own gusts."""
+    base = dict(initial_deg=(5.8, 2.7), duration_s=3.0, wind_force_std_n=1.5)
+    specs = [
+        EpisodeSpec("t2fnn", seed=1, engine="mujoco", unit_backlash_mm=0.5, **base),
+        EpisodeSpec("t1fnn", seed=2, engine="mujoco", **base),
+        EpisodeSpec("t2fnn", seed=1, **base),
+        EpisodeSpec("t1fnn", seed=1, engine="mujoco", **base),
+    ]
+    batched = simulate(specs)
+    alone = _reference_simulate(specs)
+    np.testing.assert_allclose(batched.true_deg, alone.true_deg, rtol=0, atol=ROUNDING_DEG)
+    # The engine reaches the episode: the same spec on the two engines is two trajectories
+    # that agree to a small fraction of the 0.2 deg band (docs/rig.md, "Two engines").
+    gap = np.abs(batched.true_deg[0] - batched.true_deg[2])
+    assert 1e-6 < gap.max() < 0.1
+    # Another seed is another gust stream, though the rig was copied from the first row's.
+    assert not np.array_equal(batched.true_deg[1], batched.true_deg[3])
+
+
+def test_an_unknown_engine_is_refused() -> None:
+    with pytest.raises(ValueError, match="engine must be one of native, mujoco"):
+        simulate([EpisodeSpec("t2fnn", (1.0, 1.0), engine="bullet")])

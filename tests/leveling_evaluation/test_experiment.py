@@ -143,6 +143,51 @@ def test_cli_paper_sweep_and_report(tmp_path: Path) -> None:
     assert (tmp_path / "docs" / "figures" / "study_std_ratio.png").exists()
 
 
+def test_the_protocols_on_mujoco_and_the_report_of_both_engines(tmp_path: Path) -> None:
+    dirs = {}
+    for engine in ("native", "mujoco"):
+        out = dirs[engine] = tmp_path / engine
+        flags = ["--engine", engine, "--jobs", "2"]
+        assert main(["paper", "--out", str(out / "paper"), "--runs", "2", *flags]) == 0
+        assert main(["sweep", "--out", str(out / "sweep"), "--payloads", "2", *flags]) == 0
+        spec = small_spec(episodes=40, engine=engine)
+        run_study(out / "study", spec, seed=1, jobs=1, simulate=stub_simulate)
+    mj = json.loads((dirs["mujoco"] / "paper" / "results.json").read_text())
+    assert mj["engine"] == "mujoco" and len(mj["runs"]) == 16
+    # The protocol levels on the second plant too, every run within the paper's 20 s.
+    assert all(s["levelled_within_20_s"] == 8 for s in mj["summary"].values())
+    native = json.loads((dirs["native"] / "paper" / "results.json").read_text())
+    settle = {d["engine"]: [r["settle_s"] for r in d["runs"]] for d in (native, mj)}
+    assert settle["native"] != settle["mujoco"]  # two plants, not one run twice
+    assert max(abs(a - b) for a, b in zip(*settle.values(), strict=True)) < 0.5
+    report = tmp_path / "results.md"
+    n = dirs["native"]
+    args = ["report", "--paper", str(n / "paper"), "--sweep", str(n / "sweep")]
+    assert (
+        main(
+            [
+                *args,
+                "--study",
+                str(n / "study"),
+                "--mujoco",
+                str(dirs["mujoco"]),
+                "--out",
+                str(report),
+            ]
+        )
+        == 0
+    )
+    text = report.read_text()
+    assert "## The same on the second plant (MuJoCo)" in text
+    mean = mj["summary"]["t2fnn"]["mean_settle_s"]
+    assert f"| MuJoCo | T2FNN | 8 of 8 [68, 100 %] | {mean:.2f} |" in text
+    assert f"| {fmt_ci(mj['comparison']['std_ratio'])} | {mj['comparison']['verdict']} |" in text
+    # The stub gives both studies the same numbers: every verdict agrees, intervals overlap.
+    assert "| payload mass | 20-80 | MuJoCo | 40 | 0.500 [0.500, 0.500] |" in text
+    assert "The verdicts agree between the engines in 4 of 4 conditions" in text
+    assert "| MuJoCo | PI baseline |" in text
+
+
 def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert (
         main(

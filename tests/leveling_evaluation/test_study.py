@@ -395,6 +395,41 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert "--seed must be >= 0" in capsys.readouterr().err
 
 
+def test_the_engine_goes_to_every_episode_and_into_the_condition_key() -> None:
+    native, mujoco = small_spec(), small_spec(engine="mujoco")
+    for spec, engine in ((native, "native"), (mujoco, "mujoco")):
+        for cond in spec.conditions():
+            assert {e.engine for e in pair_specs(spec, cond, 1, 0)} == {engine}
+    cond = native.conditions()[0]
+    assert native.condition_key(cond, 1) != mujoco.condition_key(cond, 1)
+    with pytest.raises(StudySpecError, match="engine must be one of native, mujoco"):
+        small_spec(engine="ode")
+    shipped = load_spec(study_spec.DEFAULT_SPEC_PATH.with_name("study_mujoco.yaml"))
+    assert shipped.engine == "mujoco" and shipped.episodes == 1000
+    assert [f.field for f in shipped.factors] == [
+        "noise_std_deg",
+        "wind_force_std_n",
+        "unit_backlash_mm",
+    ]
+    assert load_spec(engine="mujoco").engine == "mujoco" and load_spec().engine == "native"
+
+
+@pytest.mark.slow
+def test_a_mujoco_study_gives_the_same_numbers_however_the_work_is_split(tmp_path: Path) -> None:
+    spec = small_spec(
+        engine="mujoco",
+        episodes=4,
+        duration_s=2.0,
+        batch_pairs=4,
+        factors=[{"name": "payload swing", "field": "wind_force_std_n", "levels": [2.0]}],
+    )
+    one = study.run_study(tmp_path / "a", spec, seed=2, jobs=1)
+    split = dataclasses.replace(spec, batch_pairs=1)
+    two = study.run_study(tmp_path / "b", split, seed=2, jobs=2)
+    assert one["conditions"] == two["conditions"] and len(one["conditions"]) == 2
+    assert one["engine"] == "mujoco"
+
+
 def test_episode_specs_built_by_the_study_are_valid() -> None:
     spec = load_spec()
     for cond in spec.conditions():

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from cable_rig_sim.engines import ENGINES
 from t2fnn_core import ModelFileError
 
 from . import paper, plots, sweep
@@ -60,11 +61,16 @@ def _write(out: Path, doc: dict[str, object], header: str, rows: list[str]) -> N
 
 
 def run_paper(
-    out: Path, seed: int, jobs: int | None, model_path: str, runs: int = paper.RUNS_PER_START
+    out: Path,
+    seed: int,
+    jobs: int | None,
+    model_path: str,
+    runs: int = paper.RUNS_PER_START,
+    engine: str = "native",
 ) -> dict[str, object]:
-    specs = paper.paper_specs(seed, model_path, runs)
+    specs = paper.paper_specs(seed, model_path, runs, engine)
     results, doc = _run_protocol(
-        "paper", out, specs, jobs, seed=seed, model_path=model_path or "default"
+        "paper", out, specs, jobs, seed=seed, model_path=model_path or "default", engine=engine
     )
     summary = doc["summary"] = paper.summarise(results)
     comp = doc["comparison"] = paper.comparison(results, seed)
@@ -98,10 +104,19 @@ def _percent(rate: object) -> str:
     return f"{100 * rate:.0f} %" if isinstance(rate, float) else "n/a"
 
 
-def run_sweep(out: Path, n: int, seed: int, jobs: int | None, model_path: str) -> dict[str, object]:
-    specs = sweep.sweep_specs(n, seed, model_path)
+def run_sweep(
+    out: Path, n: int, seed: int, jobs: int | None, model_path: str, engine: str = "native"
+) -> dict[str, object]:
+    specs = sweep.sweep_specs(n, seed, model_path, engine)
     results, doc = _run_protocol(
-        "sweep", out, specs, jobs, seed=seed, payloads=n, model_path=model_path or "default"
+        "sweep",
+        out,
+        specs,
+        jobs,
+        seed=seed,
+        payloads=n,
+        model_path=model_path or "default",
+        engine=engine,
     )
     summary = doc["summary"] = sweep.summarise(results)
     plots.sweep_figure(results, out / "sweep_settling.png")
@@ -126,11 +141,12 @@ def run_study(
     seed: int,
     jobs: int | None,
     scheduler: str | None,
+    engine: str | None = None,
 ) -> dict[str, object]:
     from .study import run_study as run
     from .study_spec import load_spec
 
-    doc = run(out, load_spec(spec_path, episodes), seed, jobs, scheduler)
+    doc = run(out, load_spec(spec_path, episodes, engine), seed, jobs, scheduler)
     print((out / "results.md").read_text(), end="")
     return doc
 
@@ -148,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--seed", type=int, default=1)
         p.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
         p.add_argument("--model", default="", help="model file (default: the shipped model)")
+        p.add_argument("--engine", choices=ENGINES, default="native", help="the rig's engine")
         if name == "sweep":
             p.add_argument("--payloads", type=int, default=100)
         else:
@@ -170,29 +187,46 @@ def main(argv: list[str] | None = None) -> int:
         "--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786"
     )
     study.add_argument("--spec", type=Path, default=None, help="YAML/JSON study spec")
+    study.add_argument(
+        "--engine", choices=ENGINES, default=None, help="the rig's engine (default: the spec's)"
+    )
     report = sub.add_parser("report", help="write docs/results.md from the outputs above")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
     report.add_argument("--study", type=Path, default=None, help="output of `study` (optional)")
+    report.add_argument(
+        "--mujoco",
+        type=Path,
+        default=None,
+        help="a folder with paper/, sweep/ and study/ run with --engine mujoco (optional)",
+    )
     report.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = parser.parse_args(argv)
     try:
         if args.command == "paper":
             if args.runs < 2:
                 parser.error("--runs must be at least 2 (the STD needs two runs)")
-            run_paper(args.out, args.seed, args.jobs, args.model, args.runs)
+            run_paper(args.out, args.seed, args.jobs, args.model, args.runs, args.engine)
         elif args.command == "study":
             if args.episodes is not None and args.episodes < 1:
                 parser.error("--episodes must be at least 1")
-            run_study(args.out, args.spec, args.episodes, args.seed, args.jobs, args.scheduler)
+            run_study(
+                args.out,
+                args.spec,
+                args.episodes,
+                args.seed,
+                args.jobs,
+                args.scheduler,
+                args.engine,
+            )
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
-            run_sweep(args.out, args.payloads, args.seed, args.jobs, args.model)
+            run_sweep(args.out, args.payloads, args.seed, args.jobs, args.model, args.engine)
         else:
             from .report import write_report
 
-            write_report(args.paper, args.sweep, args.out, args.study)
+            write_report(args.paper, args.sweep, args.out, args.study, args.mujoco)
     except (ModelFileError, OSError, ValueError) as error:
         print(f"leveling-experiment: {error}", file=sys.stderr)
         return 1

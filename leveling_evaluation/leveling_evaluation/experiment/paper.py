@@ -24,13 +24,17 @@ NETWORKS = ("t2fnn", "t1fnn")
 RUNS_PER_START = 5
 
 
-def paper_specs(seed: int, model_path: str = "", runs: int = RUNS_PER_START) -> list[RunSpec]:
+def paper_specs(
+    seed: int, model_path: str = "", runs: int = RUNS_PER_START, engine: str = "native"
+) -> list[RunSpec]:
     specs = []
     for s, start in enumerate(PAPER_STARTS_DEG):
         for r in range(runs):
             run_seed = seed * 10_000 + s * 100 + r
             for network in NETWORKS:
-                specs.append(RunSpec(network, start, run_seed, model_path=model_path))
+                specs.append(
+                    RunSpec(network, start, run_seed, model_path=model_path, engine=engine)
+                )
     return specs
 
 

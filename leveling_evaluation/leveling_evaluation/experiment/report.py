@@ -40,12 +40,20 @@ def _sign_agreement(trained: IT2FNN, paper: IT2FNN) -> tuple[float, float]:
     return float(same.mean()), float(np.median(np.abs(mid_t[cells]) / np.abs(mid_p[cells])))
 
 
+def _load(path: Path) -> dict:
+    doc: dict = json.loads((path / "results.json").read_text())
+    return doc
+
+
 def write_report(
     paper_dir: Path,
     sweep_dir: Path,
     out: Path,
     study_dir: Path | None = None,
+    mujoco_dir: Path | None = None,
 ) -> None:
+    """docs/results.md; ``mujoco_dir`` (optional) holds paper/, sweep/ and study/ of the same
+    commands on the MuJoCo engine, shown beside these."""
     paper = json.loads((paper_dir / "results.json").read_text())
     study = json.loads((study_dir / "results.json").read_text()) if study_dir else None
     sweep = json.loads((sweep_dir / "results.json").read_text())
@@ -66,7 +74,13 @@ def write_report(
         f"({'shipped trained model' if DEFAULT_MODEL_PATH.exists() else 'paper preset'} when default). "
         "All runs are lockstep simulations of the rig of `docs/rig.md` with the "
         "inclinometer model of the sensor node and the controller's own policy: the same pure "
-        "modules the ROS nodes run.",
+        "modules the ROS nodes run. The sections below are on the native engine; "
+        + (
+            "[the second plant](#the-same-on-the-second-plant-mujoco) repeats the headline "
+            "results on the MuJoCo engine."
+            if mujoco_dir is not None
+            else "the MuJoCo engine's results are not in this report."
+        ),
         "",
         "## The paper's protocol",
         "",
@@ -152,6 +166,8 @@ def write_report(
     ]
     if study is not None:
         lines += _study_section(study)
+    if mujoco_dir is not None:
+        lines += _engines_section(paper, sweep, study, mujoco_dir)
     model = load_model(DEFAULT_MODEL_PATH) if DEFAULT_MODEL_PATH.exists() else None
     lines += ["## The trained model against Tables 1 and 2", ""]
     if isinstance(model, IT2FNN):
@@ -173,6 +189,106 @@ def write_report(
         lines += ["No trained model is shipped yet: the runs above use the paper preset.", ""]
     lines += _discussion(ps, ss, comp, study)
     out.write_text("\n".join(lines) + "\n")
+
+
+def _engines_section(paper: dict, sweep: dict, study: dict | None, mujoco_dir: Path) -> list[str]:
+    """The headline results on both engines, side by side, each with its N and interval."""
+    mj_paper, mj_sweep = _load(mujoco_dir / "paper"), _load(mujoco_dir / "sweep")
+    mj_study = _load(mujoco_dir / "study") if (mujoco_dir / "study").exists() else None
+    engines = (("native", paper, sweep, study), ("MuJoCo", mj_paper, mj_sweep, mj_study))
+    lines = [
+        "## The same on the second plant (MuJoCo)",
+        "",
+        "The protocol, the sweep and part of the study again, with the rig simulated by "
+        "MuJoCo instead (`--engine mujoco`; the model, what it shares with the native engine "
+        'and how the two compare open-loop: docs/rig.md, "Two engines"). The same seeds, '
+        "payloads, sensor model, shipped network and policy; nothing was tuned to either "
+        "engine. Where the two engines' intervals do not overlap, the plant model matters "
+        "for that number.",
+        "",
+        "**The paper's protocol** (the same 20 pairs on each engine):",
+        "",
+        "| engine | network | levelled within 20 s [Wilson 95 %] | mean settling (s) | "
+        "max settling (s) | STD ratio T2/T1 [95 % CI] | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for engine, p, _, _ in engines:
+        comp = p["comparison"]
+        for net, s in p["summary"].items():
+            lo, hi = stats.wilson_interval(s["levelled_within_20_s"], s["runs"])
+            ratio = (fmt_ci(comp["std_ratio"]), comp["verdict"]) if net == "t2fnn" else ("", "")
+            lines.append(
+                f"| {engine} | {LABELS[net]} | {s['levelled_within_20_s']} of {s['runs']} "
+                f"[{100 * lo:.0f}, {100 * hi:.0f} %] | {fmt(s['mean_settle_s'])} | "
+                f"{fmt(s['max_settle_s'])} | {ratio[0]} | {ratio[1]} |"
+            )
+    lines += [
+        "",
+        f"**The payload sweep** ({sweep['payloads']} random payloads, the same on each engine):",
+        "",
+        "| engine | controller | success within 20 s [Wilson 95 %] | median settling (s) "
+        "[95 % CI] | p90 (s) | max (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for engine, _, sw, _ in engines:
+        medians = _sweep_medians(sw)
+        for name, s in sw["summary"].items():
+            lo, hi = stats.wilson_interval(round(s["success_rate"] * s["runs"]), s["runs"])
+            lines.append(
+                f"| {engine} | {LABELS[name]} | {100 * s['success_rate']:.0f} % "
+                f"[{100 * lo:.0f}, {100 * hi:.0f}] | {fmt_ci(medians[name])} | "
+                f"{fmt(s['p90_settle_s'])} | {fmt(s['max_settle_s'])} |"
+            )
+    lines.append("")
+    if mj_study is not None:
+        lines += _engines_study(study, mj_study)
+    return lines
+
+
+def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
+    """The MuJoCo study's conditions beside the same conditions of the native study."""
+    native = {(c["field"], c["level"]): c for c in (study or {}).get("conditions", [])}
+    lines = [
+        f"**The study** on MuJoCo: {mj_study['episodes']} pairs per condition, the nominal "
+        "condition and one level of each of three factors (`study_mujoco.yaml`: the levels "
+        "where the native study's interval lies furthest from 1 or success begins to fall, "
+        "chosen before the MuJoCo runs), seed "
+        f"{mj_study['seed']}; the native rows are the same conditions of the study above.",
+        "",
+        "| factor | level | engine | pairs | STD ratio T2/T1 [95 % CI] | verdict | "
+        "settling T2 - T1 (s) [95 % CI] | levelled in 20 s, T2FNN / T1FNN | intervals overlap |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    agree = 0
+    for c in mj_study["conditions"]:
+        mine = [("MuJoCo", c)]
+        other = native.get((c["field"], c["level"]))
+        if other is not None:
+            mine.insert(0, ("native", other))
+        overlap = ""
+        if other is not None:
+            (a_lo, a_hi), (b_lo, b_hi) = other["std_ratio"]["ci95"], c["std_ratio"]["ci95"]
+            overlap = "yes" if a_lo <= b_hi and b_lo <= a_hi else "no"
+            agree += other["verdict"] == c["verdict"]
+        for engine, row in mine:
+            level = row["level"] if row["factor"] != "nominal" else "all at default"
+            success = " / ".join(f"{100 * row['success'][n]:.1f} %" for n in ("t2fnn", "t1fnn"))
+            lines.append(
+                f"| {row['factor']} | {level} | {engine} | {row['n_pairs']} | "
+                f"{fmt_ci(row['std_ratio'], 3)} | {row['verdict']} | "
+                f"{fmt_ci(row['settle_diff_s'], 3)} | {success} | "
+                f"{overlap if engine == 'MuJoCo' else ''} |"
+            )
+    compared = sum((c["field"], c["level"]) in native for c in mj_study["conditions"])
+    ratios = [c["std_ratio"]["estimate"] for c in mj_study["conditions"]]
+    lines += [
+        "",
+        f"The verdicts agree between the engines in {agree} of {compared} conditions. On "
+        f"MuJoCo every ratio lies between {min(ratios):.3f} and {max(ratios):.3f}, within "
+        f"{100 * max(abs(r - 1.0) for r in ratios):.1f} % of 1.",
+        "",
+    ]
+    return lines
 
 
 def _sweep_medians(sweep: dict, n_boot: int = 2000) -> dict[str, stats.Interval]:

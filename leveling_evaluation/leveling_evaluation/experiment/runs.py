@@ -14,7 +14,8 @@ from functools import cache
 import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
-from cable_rig_sim.physics import CableRig, RigParams
+from cable_rig_sim.engines import make_rig
+from cable_rig_sim.params import RigParams
 from leveling_controller.policy import InverseModel, load_inverse_model
 from leveling_evaluation.lockstep import EpisodeConfig, run_episode, run_loop
 
@@ -36,6 +37,7 @@ class RunSpec:
     noise_std_deg: float = 0.03
     duration_s: float = 30.0
     model_path: str = ""
+    engine: str = "native"  # the rig's engine (cable_rig_sim.engines)
     tags: dict[str, object] = field(default_factory=dict)
 
 
@@ -66,10 +68,12 @@ def run_one(spec: RunSpec) -> RunResult:
         initial_tilt_deg=spec.initial_deg,
     )
     sensor = InclinometerParams(noise_std_deg=spec.noise_std_deg)
-    config = EpisodeConfig(rig=rig, sensor=sensor, duration_s=spec.duration_s, seed=spec.seed)
+    config = EpisodeConfig(
+        rig=rig, sensor=sensor, duration_s=spec.duration_s, seed=spec.seed, engine=spec.engine
+    )
     if spec.controller == "pi":
         result = run_loop(
-            CableRig(rig, seed=spec.seed),
+            make_rig(spec.engine, rig, spec.seed),
             Inclinometer(sensor, seed=spec.seed),
             CrossedPI(),
             spec.duration_s,

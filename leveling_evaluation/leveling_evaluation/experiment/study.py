@@ -351,6 +351,7 @@ def write_results(
             factors.append({"name": f.name, "field": f.field, "unit": f.unit, "default": default})
     doc = {
         "seed": seed,
+        "engine": spec.engine,
         "episodes": spec.episodes,
         "duration_s": spec.duration_s,
         "bootstrap": spec.bootstrap,

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from angle_sensor_sim.model import InclinometerParams
+from cable_rig_sim.engines import ENGINES
 from cable_rig_sim.params import RigParams
 from leveling_controller.policy import DEFAULT_MODEL_PATH
 from leveling_evaluation.episodes import EpisodeSpec
@@ -52,6 +53,7 @@ SPEC_KEYS = (
     "defaults",
     "training_adjustments",
     "factors",
+    "engine",
 )
 NOMINAL = "nominal"
 
@@ -97,6 +99,7 @@ class StudySpec:
     defaults: tuple[tuple[str, object], ...]
     training_adjustments: int
     factors: tuple[Factor, ...]
+    engine: str = "native"  # the rig's engine of every episode (cable_rig_sim.engines)
 
     def conditions(self) -> list[Condition]:
         """The nominal condition, then each level of each factor with levels, in spec order."""
@@ -218,8 +221,10 @@ def _positive_int(doc: dict, key: str, minimum: int = 1) -> int:
     return value
 
 
-def load_spec(path: Path | None = None, episodes: int | None = None) -> StudySpec:
-    """The default spec, with the keys of a YAML/JSON file and --episodes over it."""
+def load_spec(
+    path: Path | None = None, episodes: int | None = None, engine: str | None = None
+) -> StudySpec:
+    """The default spec, with the keys of a YAML/JSON file, --episodes and --engine over it."""
     doc = yaml.safe_load(DEFAULT_SPEC_PATH.read_text())
     if path is not None:
         try:
@@ -234,6 +239,8 @@ def load_spec(path: Path | None = None, episodes: int | None = None) -> StudySpe
         doc.update(override)
     if episodes is not None:
         doc["episodes"] = episodes
+    if engine is not None:
+        doc["engine"] = engine
     return parse_spec(doc)
 
 
@@ -277,7 +284,14 @@ def parse_spec(doc: dict) -> StudySpec:
         defaults=tuple(sorted((str(k), _level(str(k), v)) for k, v in defaults.items())),
         training_adjustments=_positive_int(doc, "training_adjustments"),
         factors=tuple(factors),
+        engine=_engine(doc.get("engine", "native")),
     )
+
+
+def _engine(value: object) -> str:
+    if value not in ENGINES:
+        raise StudySpecError(f"engine must be one of {', '.join(ENGINES)}, got {value!r}")
+    return str(value)
 
 
 def default_value(field: str, spec: StudySpec) -> object:
@@ -336,6 +350,7 @@ def pair_specs(
         seed=episode_seed,
         model_path=model_path,
         duration_s=spec.duration_s,
+        engine=spec.engine,
         rig=tuple(extra["rig"]),
         sensor=tuple(extra["sensor"]),
         **kwargs,

@@ -19,7 +19,7 @@ MAX_LEVELLING_MM = 120.0  # keep the levelling position inside the +-150 mm stro
 GAIN_MM_PER_DEG_BOUND = 14.0  # upper end of the rig's gain over CoG depths up to 0.5 m
 
 
-def sweep_specs(n: int, seed: int, model_path: str = "") -> list[RunSpec]:
+def sweep_specs(n: int, seed: int, model_path: str = "", engine: str = "native") -> list[RunSpec]:
     rng = np.random.default_rng(seed)
     specs = []
     for i in range(n):
@@ -41,6 +41,7 @@ def sweep_specs(n: int, seed: int, model_path: str = "") -> list[RunSpec]:
                     depth,
                     noise,
                     model_path=model_path,
+                    engine=engine,
                     tags={"payload": i},
                 )
             )
