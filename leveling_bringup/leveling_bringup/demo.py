@@ -8,7 +8,8 @@ simulated clock at ``--rtf`` times real time) on a domain id of their own with l
 discovery; waits until every controller receives angles and joint states; enables them
 (t = 0 of each run); shows a progress line; records each rig's topics to its own bag under
 ``bags/``; stops every process in order with SIGINT (also on Ctrl-C); prints the settling
-time and final angles per rig and draws theta(t) and u(t) to a PNG under ``--output-dir``.
+time and final angles per rig and draws theta(t) and u(t) to a PNG under ``--output-dir``,
+with a rendered picture of the rig (MuJoCo, headless) at its start and levelled beside it.
 
 ``--rigs 2`` levels two rigs side by side in one domain, in namespaces ``/cellA`` and
 ``/cellB`` from different start tilts, each on its own clock (``<ns>/clock``), and checks
@@ -576,7 +577,37 @@ def _report(args: argparse.Namespace, rig: Rig, stamp: str) -> int:
     bag = _bag_path(args, rig, stamp)
     w = rig.writer
     print(f"{p}plot: {png}" + (f"  bag: {bag} ({sum(w.counts.values())} msgs)" if w else ""))
+    if all(math.isfinite(v) for v in units):
+        print(f"{p}{picture(args, rig.tilt_deg, units, png.with_name(png.stem + '_rig.png'))}")
     return 0 if settle <= DEADLINE_S else 1
+
+
+PICTURE_TIMEOUT_S = 120.0
+
+
+def picture(
+    args: argparse.Namespace, tilt_deg: tuple[float, float], units_mm: Any, path: Path
+) -> str:
+    """The MuJoCo scene at the start tilt and at the run's final unit positions, rendered
+    headless in a child process (`rig_picture`); one line saying where, or why not."""
+    overrides = [f"initial_tilt_deg:=[{tilt_deg[0]!r},{tilt_deg[1]!r}]"]
+    for item in args.launch_arg:
+        name, _, value = item.partition(":=")
+        if name == "payload_mass_kg":
+            overrides.append(item)
+        elif name == "cog_depth_m":
+            overrides.append(f"cog_offset_m:=[0.0,0.0,-{value}]")
+    cmd = [sys.executable, "-m", "leveling_bringup.rig_picture", "-o", str(path)]
+    cmd += [a for o in overrides for a in ("-p", o)]
+    cmd += ["--units-mm", *(repr(float(u)) for u in units_mm)]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=PICTURE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        return f"picture: none (the renderer took over {PICTURE_TIMEOUT_S:g} s)"
+    if done.returncode == 0:
+        return f"picture: {path}"
+    why = (done.stderr.strip().splitlines() or [f"exit code {done.returncode}"])[-1]
+    return f"picture: none ({why.removeprefix('rig_picture: ')})"
 
 
 if __name__ == "__main__":

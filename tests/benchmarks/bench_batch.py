@@ -6,11 +6,13 @@ Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python -m tests.benchmarks.bench_batch``
 CoG 0.1-0.5 m deep, start within +-5.5 deg), seed, noise and network (T2FNN and T1FNN
 alternating). Rig construction (CoG solve, statics, body model) is inside every timing.
 Targets (issue 13): >= 200 episodes/s batched at N = 1000 on one core, >= 50x real time for
-a single episode.
+a single episode. The MuJoCo engine (issue 18), the same episodes in the same run: >= 50x real
+time for one episode, >= 5 episodes/s per core over many payloads.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 
@@ -106,12 +108,46 @@ def main() -> None:
         f"batched engine, N = {len(many)} distinct payloads: {rate:7.1f} ({rate_cpu:.1f}) "
         f"episodes/s, {wall:5.2f} s wall (target 200/s); ratio {rate / ref_rate:6.1f} x reference"
     )
+    mujoco_figures(single_rate, rate, many)
     true_err, accel_err = physics_step_error()
     print(
         f"physics step {RigParams().physics_dt_s * 1e3:g} ms; max error against 0.5 ms over 16 "
         f"payloads, 10 s with a move: true tilt {true_err:.4f} deg, "
         f"accelerometer angle {accel_err:.4f} deg"
     )
+
+
+def mujoco_figures(native_single_rate: float, native_rate: float, many: list[EpisodeSpec]) -> None:
+    """The same episodes on the MuJoCo engine: one per call, distinct payloads, and the
+    study's case (the nominal payload at its four starts: rigs of equal params are copied,
+    not solved again)."""
+    on_mujoco = [dataclasses.replace(s, engine="mujoco") for s in many]
+    simulate(on_mujoco[:1])  # warm: mujoco import, first model
+    n = 3
+    wall = timed(lambda: [simulate([s]) for s in on_mujoco[:n]])
+    single = n / wall
+    print(
+        f"MuJoCo, one episode per call:          {single:7.2f} ({n / CPU_S[-1]:.2f}) episodes/s, "
+        f"{EPISODE_S * single:5.1f}x real time (target 50x); "
+        f"{native_single_rate / single:5.1f}x the native engine's wall time"
+    )
+    n = 40
+    for label, batch in (
+        (f"N = {n} distinct payloads", on_mujoco[:n]),
+        (
+            f"N = {n}, the study's nominal payload",
+            [
+                EpisodeSpec(("t2fnn", "t1fnn")[i % 2], start, seed=i, engine="mujoco")
+                for i, start in enumerate([(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)] * 10)
+            ],
+        ),
+    ):
+        wall = timed(lambda b=batch: simulate(b))
+        rate = n / wall
+        print(
+            f"MuJoCo, {label}: {rate:6.2f} ({n / CPU_S[-1]:.2f}) episodes/s per core "
+            f"(target 5/s); the native batched engine {native_rate / rate:5.0f}x faster"
+        )
 
 
 if __name__ == "__main__":

@@ -36,8 +36,15 @@ def test_demo_levels_records_plots_and_stops_every_process(tmp_path: Path) -> No
     report = next(line for line in out.splitlines() if line.startswith("settling time"))
     settle = float(report.split("true ")[1].split(" s")[0])
     assert settle < 10.0
-    assert [p.suffix for p in tmp_path.glob("leveling_*")] == [".png"]
-    assert (next(tmp_path.glob("leveling_*.png")).stat().st_size) > 10_000
+    plots = [p for p in tmp_path.glob("leveling_*") if not p.name.endswith("_rig.png")]
+    assert [p.suffix for p in plots] == [".png"] and plots[0].stat().st_size > 10_000
+    # Beside the plot, the rendered rig; or, with no GL context, one line that says so.
+    line = next(line for line in out.splitlines() if line.startswith("picture: "))
+    if "no GL context" in line:
+        assert not list(tmp_path.glob("leveling_*_rig.png"))
+    else:
+        rig_png = plots[0].with_name(plots[0].stem + "_rig.png")
+        assert line == f"picture: {rig_png}" and rig_png.stat().st_size > 10_000
     bags = list((tmp_path / "bags").glob("demo_*/metadata.yaml"))
     assert len(bags) == 1
     assert "Traceback" not in out
