@@ -1,6 +1,8 @@
 """ROS 2 adapter of the levelling policy: node ``leveling_controller`` (``leveling-controller``).
 
-Subscribes rig/inclination (sensor-data QoS, rad) and rig/joint_states; publishes
+Subscribes rig/inclination (sensor-data QoS, rad), or with ``input:=imu`` any IMU's
+sensor_msgs/Imu on rig/imu (`imu_input`: the tilt from its specific force), and
+rig/joint_states; publishes
 rig/position_commands (absolute targets, m), leveling/output (the network's change and its
 interval, m, labelled in ``layout.dim``) and /diagnostics; offers ``~/enable``
 (std_srvs/SetBool). Names are relative (``leveling_common.interface``): without a
@@ -19,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -29,7 +31,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
@@ -37,6 +39,7 @@ from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import NodeSpec
 from leveling_common.validation import distinct_names, positive_finite
+from leveling_controller.imu_input import ImuMount, ImuTilt
 from leveling_controller.policy import (
     NETWORKS,
     Decision,
@@ -50,6 +53,7 @@ from leveling_controller.policy import (
 )
 from t2fnn_core import ModelFileError
 
+INPUTS = ("angles", "imu")  # where the tilt comes from: the inclinometers, or an IMU
 # The status name of a controller started without a namespace.
 STATUS_NAME = wire.status_name(f"/{wire.CONTROLLER_NODE}", wire.CONTROLLER_STATUS)
 _LEVELS = {
@@ -137,6 +141,30 @@ class ControllerNodeConfig:
             (0.01, 60.0),
         ),
     )
+    input: str = field(
+        default="angles",
+        metadata=ros.param(
+            "angles: rig/inclination (Vector3Stamped, rad, e.g. angle_sensor_sim); imu: "
+            "sensor_msgs/Imu on rig/imu, the tilt from its linear_acceleration",
+            read_only=True,
+        ),
+    )
+    imu_mount_rpy_deg: tuple[float, ...] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata=ros.param(
+            "with input imu: the IMU frame's orientation on the table, [roll, pitch, yaw] "
+            "about the table's fixed x, y, z axes, deg",
+            read_only=True,
+        ),
+    )
+    table_half_size_m: tuple[float, ...] = field(
+        default=(0.5, 0.3),
+        metadata=ros.param(
+            "with input imu: the worktable's half length (x) and half width (y), whose "
+            "diagonals the tilt is about, m",
+            read_only=True,
+        ),
+    )
     max_model_gain_mm_per_deg: float = field(
         default=100.0,
         metadata=ros.param(
@@ -155,6 +183,18 @@ class ControllerNodeConfig:
                 f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
             )
         distinct_names(self, "joint_names", 2)
+        if self.input not in INPUTS:
+            raise ValueError(
+                f"parameter input must be one of {', '.join(INPUTS)}, got {self.input!r}"
+            )
+        self.imu_mount()  # checks the mount and the table
+
+    def imu_mount(self) -> ImuMount:
+        """The IMU's mount on the table (ImuMount checks the lengths and values)."""
+        return ImuMount(
+            rpy_deg=cast("tuple[float, float, float]", tuple(self.imu_mount_rpy_deg)),
+            table_half_size_m=cast("tuple[float, float]", tuple(self.table_half_size_m)),
+        )
 
 
 class LevelingControllerNode(Node):
@@ -188,8 +228,13 @@ class LevelingControllerNode(Node):
         )
         self._out_pub = self.create_publisher(Float64MultiArray, wire.OUTPUT, wire.STREAM_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
-        self._angles = self.create_subscription(
-            Vector3Stamped, wire.INCLINATION, self._on_inclination, qos_profile_sensor_data
+        self._imu = ImuTilt(cfg.imu_mount()) if cfg.input == "imu" else None
+        self._angles = (  # the angle input: the inclinometers, or an IMU
+            self.create_subscription(Imu, wire.IMU, self._on_imu, qos_profile_sensor_data)
+            if self._imu is not None
+            else self.create_subscription(
+                Vector3Stamped, wire.INCLINATION, self._on_inclination, qos_profile_sensor_data
+            )
         )
         self.create_subscription(JointState, wire.JOINT_STATES, self._on_joints, 10)
         self.create_service(SetBool, wire.ENABLE, self._on_enable)
@@ -198,7 +243,12 @@ class LevelingControllerNode(Node):
         self.create_timer(1.0 / cfg.rate_hz, self._tick)
         self.get_logger().info(
             f"{cfg.network} from {self._model_name}, {cfg.rate_hz:g} Hz, "
-            f"step fraction {self.policy.config.step_fraction:g}"
+            f"step fraction {self.policy.config.step_fraction:g}, angles from "
+            + (
+                f"the IMU on {self._angles.topic_name} (mount {list(cfg.imu_mount_rpy_deg)} deg)"
+                if self._imu is not None
+                else self._angles.topic_name
+            )
         )
 
     def destroy_node(self) -> None:
@@ -237,6 +287,15 @@ class LevelingControllerNode(Node):
         self._received["samples"] += 1
         theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
         self.policy.add_sample(self._now_s(), theta_deg)
+
+    def _on_imu(self, msg: Imu) -> None:
+        self._received["samples"] += 1
+        a = msg.linear_acceleration
+        theta_deg = self._imu.angles_deg((a.x, a.y, a.z)) if self._imu is not None else None
+        # A non-finite reading goes to the policy as NaN: rejected and counted there.
+        self.policy.add_sample(
+            self._now_s(), (math.nan, math.nan) if theta_deg is None else theta_deg
+        )
 
     def _on_joints(self, msg: JointState) -> None:
         self._received["joint_states"] += 1
@@ -298,7 +357,7 @@ class LevelingControllerNode(Node):
             log.info(text)
 
     def _angle_sources(self) -> int:
-        """Publishers on the inclination topic; more than one is reported."""
+        """Publishers on the angle input's topic; more than one is reported."""
         sources = self._angles.get_publisher_count()
         if sources > 1:
             self.get_logger().warning(
@@ -320,6 +379,7 @@ class LevelingControllerNode(Node):
             "state": str(decision.state),
             "reason": decision.reason,
             "network": self.config.network,
+            "input": f"{self.config.input} on {self._angles.topic_name}",
             "model": self._model_name,
             "theta_filtered_deg": _fmt(decision.theta_filtered_deg),
             "u_mm": _fmt(decision.u_mm),

@@ -16,17 +16,19 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from angle_sensor_sim.node import AngleSensorSimNode
 from cable_rig_sim.node import CableRigSimNode
 from leveling_common import interface as wire
+from leveling_controller.imu_input import rotation_rpy
 from leveling_controller.node import LevelingControllerNode
 from tests.ros_harness import Nodes, namespaced, params
 
 STEP_S = 0.01
+MOUNTED_IMU = "imu_mounted"
 SPINS_PER_STEP = 10  # callbacks per step: about 4, plus 3 every sample and 4 every tick
 
 
@@ -34,6 +36,9 @@ class Loop(Nodes):
     """The three nodes plus a probe that records every topic and can inject messages.
 
     With ``namespace`` the whole set runs under it, on its own clock ``<namespace>/clock``.
+    Without ``sensor`` there is no sensor node (a controller reading the IMU, ``input:=imu``).
+    ``imu_mount_rpy_deg``: an IMU mounted rotated on the table; the probe relays the rig's
+    IMU as that IMU measures it on ``imu_mounted``, and the controller reads it there.
     """
 
     def __init__(
@@ -43,6 +48,8 @@ class Loop(Nodes):
         controller_params: dict[str, Any] | None = None,
         namespace: str = "",
         engine: str = "native",
+        sensor: bool = True,
+        imu_mount_rpy_deg: tuple[float, float, float] | None = None,
     ) -> None:
         super().__init__(context, namespace)
         rig_params = {
@@ -55,11 +62,20 @@ class Loop(Nodes):
         args = namespaced(namespace, f"{namespace}/clock" if namespace else "")
         common = {"context": context, "cli_args": args}
         self.rig = self.add(CableRigSimNode(parameter_overrides=params(rig_params), **common))
-        self.sensor = self.add(
-            AngleSensorSimNode(parameter_overrides=params({"seed": 1}), **common)
-        )
+        if sensor:
+            self.sensor = self.add(
+                AngleSensorSimNode(parameter_overrides=params({"seed": 1}), **common)
+            )
+        remaps = []
+        if imu_mount_rpy_deg is not None:
+            self._relay_imu(rotation_rpy(np.radians(imu_mount_rpy_deg)).T)
+            remaps = ["-r", f"{wire.IMU}:={MOUNTED_IMU}"]
         self.controller = self.add(
-            LevelingControllerNode(parameter_overrides=params(ctl_params), **common)
+            LevelingControllerNode(
+                parameter_overrides=params(ctl_params),
+                context=context,
+                cli_args=[*args, *remaps],
+            )
         )
         self.true_deg: list[tuple[float, np.ndarray]] = []
         self.measured_deg: list[tuple[float, np.ndarray]] = []
@@ -78,12 +94,22 @@ class Loop(Nodes):
         self.enable_client = self.probe.create_client(
             SetBool, wire.resolve(wire.ENABLE, namespace or "/", wire.CONTROLLER_NODE)
         )
-        self._sensor_on = True
+        self._sensor_on = sensor
         incl = self.controller._angles.topic_name
         self.spin_until(lambda: self.rig.count_subscribers(self.rig._imu_pub.topic_name) >= 1)
         self.spin_until(lambda: self.controller.count_publishers(incl) >= 1)
         self.spin_until(lambda: self.rig._commands.get_publisher_count() >= 1)
         self.spin_until(self.enable_client.service_is_ready)
+
+    def _relay_imu(self, table_to_imu: np.ndarray) -> None:
+        pub = self.probe.create_publisher(Imu, MOUNTED_IMU, qos_profile_sensor_data)
+
+        def relay(msg: Imu) -> None:
+            a = msg.linear_acceleration
+            a.x, a.y, a.z = (table_to_imu @ np.array([a.x, a.y, a.z])).tolist()
+            pub.publish(msg)
+
+        self.probe.create_subscription(Imu, wire.IMU, relay, qos_profile_sensor_data)
 
     # ------------------------------------------------------------------ recording
     def _on_measured(self, msg: Vector3Stamped) -> None:

@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from leveling_common.interface import OUTPUT_LABELS, output_labels
+from leveling_controller.imu_input import ImuMount, ImuTilt
 from leveling_evaluation.lockstep import settling_time_s
 from tests.integration.harness import Loop
 
@@ -195,3 +196,43 @@ def test_parameters_are_validated_and_tuning_applies_at_run_time(loop: Loop) -> 
     assert not ctl.set_parameters([Parameter("network", value="t1fnn")])[0].successful
     assert ctl.set_parameters([Parameter("step_fraction", value=0.2)])[0].successful
     assert ctl.policy.config.step_fraction == 0.2
+
+
+def _level_from_the_imu(ros_context: Any, **loop: Any) -> np.ndarray:
+    """Level from (5.8, 2.7) deg with the controller reading an IMU and no sensor node;
+    returns the true tilt over the last second."""
+    mount = loop.pop("declared_rpy_deg", (0.0, 0.0, 0.0))
+    ctl = {"input": "imu", "imu_mount_rpy_deg": list(mount)}
+    run = Loop(ros_context, sensor=False, controller_params=ctl, **loop)
+    try:
+        assert run.controller._angles.topic_name.endswith(
+            "imu_mounted" if "imu_mount_rpy_deg" in loop else "/rig/imu"
+        )
+        run.advance(20.0)
+        assert_commands_safe(run)
+        values = run.controller_values[-1]
+        assert values["input"].startswith("imu on ") and values["rejected_samples"] == "0"
+        t, true_deg = run.series("true")
+        print(f"IMU input {loop}: settled in {settling_time_s(t, true_deg):.2f} s (true)")
+        return true_deg[t >= t[-1] - 1.0]
+    finally:
+        run.close()
+
+
+def test_levels_from_the_rigs_own_imu_with_no_sensor_node(ros_context: Any) -> None:
+    last = _level_from_the_imu(ros_context)
+    assert np.max(np.abs(last)) < 0.2
+
+
+def test_a_rotated_imu_levels_when_declared_and_misses_level_when_not(ros_context: Any) -> None:
+    # Declared: 2 deg of roll, 1.5 of pitch and a quarter turn of yaw between IMU and table.
+    mount = (2.0, -1.5, 90.0)
+    declared = _level_from_the_imu(ros_context, imu_mount_rpy_deg=mount, declared_rpy_deg=mount)
+    assert np.max(np.abs(declared)) < 0.2
+    # Declared level, a tilted IMU is levelled instead of the table, as with a misaligned
+    # inclinometer: the table ends where the IMU reads 0, at the tilt the mount predicts.
+    tilted = (2.0, -1.5, 0.0)
+    undeclared = _level_from_the_imu(ros_context, imu_mount_rpy_deg=tilted)
+    expected = ImuTilt(ImuMount(rpy_deg=tilted)).angles_deg([0.0, 0.0, 9.81])
+    assert expected is not None and np.max(np.abs(expected)) > 1.0
+    np.testing.assert_allclose(undeclared.mean(axis=0), expected, atol=0.1)
