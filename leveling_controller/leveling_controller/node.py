@@ -54,6 +54,7 @@ from leveling_controller.policy import (
 from t2fnn_core import ModelFileError
 
 INPUTS = ("angles", "imu")  # where the tilt comes from: the inclinometers, or an IMU
+RELEASES = ("empty_command", "none")
 # The status name of a controller started without a namespace.
 STATUS_NAME = wire.status_name(f"/{wire.CONTROLLER_NODE}", wire.CONTROLLER_STATUS)
 _LEVELS = {
@@ -133,12 +134,29 @@ class ControllerNodeConfig:
         default=wire.JOINT_NAMES,
         metadata=ros.param("names of the two units in rig/joint_states: [x, y]", read_only=True),
     )
+    command_joints: tuple[str, ...] = field(
+        default=(),
+        metadata=ros.param(
+            "the order of the values in a command, as joint names: a ros2_control forward "
+            "command controller's configured joints; empty: [x, y] of joint_names",
+            type=Parameter.Type.STRING_ARRAY,
+        ),
+    )
     command_keepalive_s: float = field(
         default=0.5,
         metadata=ros.param(
-            "re-send the last target after this long without a command, s: the rig keeps "
+            "re-send the last target after this long without a command, s (0: never, for a "
+            "ros2_control controller, which holds the last one): the simulated rig keeps "
             "commands of one publisher until it is silent for its command_owner_timeout_s",
-            (0.01, 60.0),
+            (0.0, 60.0),
+        ),
+    )
+    release: str = field(
+        default="empty_command",
+        metadata=ros.param(
+            "how the controller lets go when disabled or stopped: empty_command (an empty "
+            "command, the simulated rig's release) or none (ros2_control: it rejects one)",
+            read_only=True,
         ),
     )
     input: str = field(
@@ -177,7 +195,20 @@ class ControllerNodeConfig:
 
     def __post_init__(self) -> None:
         positive_finite(self, "rate_hz", "joint_timeout_s", "diagnostics_period_s")
-        positive_finite(self, "max_model_gain_mm_per_deg", "command_keepalive_s")
+        positive_finite(self, "max_model_gain_mm_per_deg")
+        if not (math.isfinite(self.command_keepalive_s) and self.command_keepalive_s >= 0.0):
+            raise ValueError(
+                f"parameter command_keepalive_s must be >= 0, got {self.command_keepalive_s}"
+            )
+        if self.release not in RELEASES:
+            raise ValueError(
+                f"parameter release must be one of {', '.join(RELEASES)}, got {self.release!r}"
+            )
+        if self.command_joints and sorted(self.command_joints) != sorted(self.joint_names):
+            raise ValueError(
+                f"parameter command_joints must order the joint_names {list(self.joint_names)}, "
+                f"got {list(self.command_joints)}"
+            )
         if self.network not in NETWORKS:
             raise ValueError(
                 f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
@@ -188,6 +219,11 @@ class ControllerNodeConfig:
                 f"parameter input must be one of {', '.join(INPUTS)}, got {self.input!r}"
             )
         self.imu_mount()  # checks the mount and the table
+
+    def command_index(self) -> list[int]:
+        """Where each of [x, y] goes in a command (a forward controller's joint order)."""
+        order = list(self.command_joints or self.joint_names)
+        return [order.index(name) for name in self.joint_names]
 
     def imu_mount(self) -> ImuMount:
         """The IMU's mount on the table (ImuMount checks the lengths and values)."""
@@ -218,7 +254,8 @@ class LevelingControllerNode(Node):
         self._bad_joint_states = 0
         self._received = {"samples": 0, "joint_states": 0}
         self._published = {"ticks": 0, "commands": 0, "outputs": 0}
-        self._keepalive = Keepalive(cfg.command_keepalive_s)
+        self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send
+        self._command_index = cfg.command_index()
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
@@ -252,9 +289,9 @@ class LevelingControllerNode(Node):
         )
 
     def destroy_node(self) -> None:
-        """Release the rig's command topic (an empty command) so a successor may command."""
+        """Release the rig's command topic (``release``) so a successor may command."""
         if self.context.ok():  # else the graph is gone and there is nothing to release
-            self._command(Float64MultiArray())
+            self._release()
         counts = {**self._received, **self._published}
         self.get_logger().info("stopping: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
         super().destroy_node()
@@ -274,7 +311,8 @@ class LevelingControllerNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self.config = ros.read(self, ControllerNodeConfig)
-        self._keepalive.period_s = self.config.command_keepalive_s
+        self._keepalive.period_s = self.config.command_keepalive_s or math.inf
+        self._command_index = self.config.command_index()
         if any(p.name in TUNING for p in params):
             self.policy.reconfigure(self._config())
             self.get_logger().info(f"policy reconfigured: {asdict(self.policy.config)}")
@@ -325,9 +363,9 @@ class LevelingControllerNode(Node):
         self._published["ticks"] += 1
         target_m = self._keepalive.command(now, decision.target_m)
         if target_m is not None:
-            self._command(Float64MultiArray(data=target_m.tolist()))
+            self._command_target(target_m)
         if decision.state is State.DISABLED and self._keepalive.release():
-            self._command(Float64MultiArray())  # after the stop: the rig is free
+            self._release()  # after the stop: the rig is free
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
             self._out_pub.publish(wire.output_message(values_m))
@@ -340,6 +378,19 @@ class LevelingControllerNode(Node):
         if changed or now >= self._next_diag_s:
             self._next_diag_s = now + self.config.diagnostics_period_s
             self._publish_diagnostics(decision)
+
+    def _command_target(self, target_m: np.ndarray) -> None:
+        """Targets [x, y] in m, sent in the order of ``command_joints``."""
+        values = [0.0, 0.0]
+        for xy, at in enumerate(self._command_index):
+            values[at] = float(target_m[xy])
+        self._command(Float64MultiArray(data=values))
+
+    def _release(self) -> None:
+        """Let go of the rig, as ``release`` says (the simulated rig frees its command topic
+        on an empty command; a ros2_control controller would reject one)."""
+        if self.config.release == "empty_command":
+            self._command(Float64MultiArray())
 
     def _command(self, msg: Float64MultiArray) -> None:
         self._cmd_pub.publish(msg)

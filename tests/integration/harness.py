@@ -29,7 +29,30 @@ from tests.ros_harness import Nodes, namespaced, params
 
 STEP_S = 0.01
 MOUNTED_IMU = "imu_mounted"
+FORWARD_COMMANDS = "forward_position_controller/commands"
 SPINS_PER_STEP = 10  # callbacks per step: about 4, plus 3 every sample and 4 every tick
+
+
+class ForwardCommandController:
+    """A stand-in for ros2_control's forward command controller, as it behaves: it takes
+    std_msgs/Float64MultiArray on ``<name>/commands``, one value per configured joint in its
+    configured order, rejects (and here counts) a command of any other size, and passes a
+    good one on to its hardware, the simulated rig, in the rig's joint order [x, y]."""
+
+    def __init__(self, node: Any, joints: tuple[str, ...]) -> None:
+        self.joints = joints
+        self.received = 0
+        self.rejected: list[list[float]] = []
+        self._rig_order = [joints.index(n) for n in wire.JOINT_NAMES]
+        self._pub = node.create_publisher(Float64MultiArray, wire.POSITION_COMMANDS, 10)
+        node.create_subscription(Float64MultiArray, FORWARD_COMMANDS, self._on_command, 10)
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self.received += 1
+        if len(msg.data) != len(self.joints):
+            self.rejected.append(list(msg.data))
+            return
+        self._pub.publish(Float64MultiArray(data=[msg.data[i] for i in self._rig_order]))
 
 
 class Loop(Nodes):
@@ -39,6 +62,8 @@ class Loop(Nodes):
     Without ``sensor`` there is no sensor node (a controller reading the IMU, ``input:=imu``).
     ``imu_mount_rpy_deg``: an IMU mounted rotated on the table; the probe relays the rig's
     IMU as that IMU measures it on ``imu_mounted``, and the controller reads it there.
+    ``forward_controller_joints``: a stand-in ros2_control forward command controller with
+    these joints sits between the controller and the rig (`ForwardCommandController`).
     """
 
     def __init__(
@@ -50,6 +75,7 @@ class Loop(Nodes):
         engine: str = "native",
         sensor: bool = True,
         imu_mount_rpy_deg: tuple[float, float, float] | None = None,
+        forward_controller_joints: tuple[str, ...] | None = None,
     ) -> None:
         super().__init__(context, namespace)
         rig_params = {
@@ -67,9 +93,13 @@ class Loop(Nodes):
                 AngleSensorSimNode(parameter_overrides=params({"seed": 1}), **common)
             )
         remaps = []
+        self.forward: ForwardCommandController | None = None
+        if forward_controller_joints is not None:
+            self.forward = ForwardCommandController(self.probe, forward_controller_joints)
+            remaps += ["-r", f"{wire.POSITION_COMMANDS}:={FORWARD_COMMANDS}"]
         if imu_mount_rpy_deg is not None:
             self._relay_imu(rotation_rpy(np.radians(imu_mount_rpy_deg)).T)
-            remaps = ["-r", f"{wire.IMU}:={MOUNTED_IMU}"]
+            remaps += ["-r", f"{wire.IMU}:={MOUNTED_IMU}"]
         self.controller = self.add(
             LevelingControllerNode(
                 parameter_overrides=params(ctl_params),

@@ -236,3 +236,58 @@ def test_a_rotated_imu_levels_when_declared_and_misses_level_when_not(ros_contex
     expected = ImuTilt(ImuMount(rpy_deg=tilted)).angles_deg([0.0, 0.0, 9.81])
     assert expected is not None and np.max(np.abs(expected)) > 1.0
     np.testing.assert_allclose(undeclared.mean(axis=0), expected, atol=0.1)
+
+
+FORWARD_JOINTS = ("unit_y", "unit_x")  # the ros2_control controller's order, not the node's
+ROS2_CONTROL = {
+    "command_joints": list(FORWARD_JOINTS),
+    "release": "none",
+    "command_keepalive_s": 0.0,
+}
+
+
+def test_levels_through_a_ros2_control_forward_controller_and_none_is_rejected(
+    ros_context: Any,
+) -> None:
+    loop = Loop(
+        ros_context, controller_params=ROS2_CONTROL, forward_controller_joints=FORWARD_JOINTS
+    )
+    try:
+        loop.advance(12.0)
+        t, true_deg = loop.series("true")
+        print(f"through the forward controller: settled in {settling_time_s(t, true_deg):.2f} s")
+        assert np.max(np.abs(true_deg[-1])) < 0.2
+        levelled_units = loop.unit_pos_m[-1]
+        assert "disabled" in loop.enable(False)
+        loop.advance(1.0)
+        loop.enable(True)
+        loop.advance(2.0)
+        loop.inject((12.0, 0.0))  # beyond spike_limit_deg: FAULT, the stop re-sent
+        loop.advance(1.0)
+        assert loop.state() == "FAULT"
+        loop.enable(False)
+        loop.enable(True)
+        loop.advance(3.0)
+        assert loop.state() in ("LEVEL", "LEVELING")
+        assert loop.forward is not None and loop.forward.received > 0
+        assert loop.forward.rejected == []
+        assert all(len(c) == 2 for c in loop.commands)  # no empty release reached the rig
+        # The joint order was honoured: the rig's units went where the tilt needs them.
+        np.testing.assert_allclose(loop.unit_pos_m[-1], levelled_units, atol=2e-3)
+        assert_commands_safe(loop)
+    finally:
+        loop.close()
+
+
+def test_the_simulators_release_is_a_command_a_forward_controller_rejects(ros_context: Any) -> None:
+    # The defaults (an empty command to let go) are this project's rig's convention: the
+    # forward controller counts the release as a wrong-size command.
+    params = {"command_joints": list(FORWARD_JOINTS)}
+    loop = Loop(ros_context, controller_params=params, forward_controller_joints=FORWARD_JOINTS)
+    try:
+        loop.advance(2.0)
+        loop.enable(False)
+        loop.advance(0.5)
+        assert loop.forward is not None and loop.forward.rejected == [[]]
+    finally:
+        loop.close()

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+import pytest
+from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -44,3 +47,60 @@ def test_the_controller_releases_the_command_topic_when_destroyed(ros_context: A
     nodes.spin_until(lambda: bool(got))
     assert list(got[-1].data) == []  # the rig's release message
     nodes.close()
+
+
+def test_with_release_none_nothing_is_sent_when_destroyed(ros_context: Any) -> None:
+    nodes = Nodes(ros_context)
+    got: list[Float64MultiArray] = []
+    nodes.probe.create_subscription(Float64MultiArray, "/rig/position_commands", got.append, 10)
+    ctl = LevelingControllerNode(
+        context=ros_context, parameter_overrides=params({"release": "none"})
+    )
+    nodes.spin_until(lambda: nodes.probe.count_publishers("/rig/position_commands") == 1)
+    ctl.destroy_node()
+    nodes.drain(50, timeout_sec=0.01)
+    assert got == []
+    nodes.close()
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"input": "gps"}, "parameter input must be one of angles, imu"),
+        ({"release": "zero"}, "parameter release must be one of empty_command, none"),
+        ({"command_joints": ["unit_x", "unit_z"]}, "command_joints must order the joint_names"),
+        ({"command_keepalive_s": -1.0}, "command_keepalive_s"),
+        ({"imu_mount_rpy_deg": [0.0, 0.0]}, "imu_mount_rpy_deg must be"),
+        ({"table_half_size_m": [0.5, -0.3]}, "table_half_size_m must be"),
+    ],
+)
+def test_bad_interface_parameters_are_refused_at_start_up(
+    ros_context: Any, overrides: dict[str, Any], message: str
+) -> None:
+    with pytest.raises((ValueError, TypeError, ParameterException), match=message):
+        LevelingControllerNode(context=ros_context, parameter_overrides=params(overrides))
+
+
+def test_a_command_goes_out_in_the_forward_controllers_joint_order(ros_context: Any) -> None:
+    nodes = Nodes(ros_context)
+    ctl = nodes.add(
+        LevelingControllerNode(
+            context=ros_context,
+            parameter_overrides=params({"command_joints": ["unit_y", "unit_x"]}),
+        )
+    )
+    got: list[Float64MultiArray] = []
+    try:
+        nodes.probe.create_subscription(Float64MultiArray, "/rig/position_commands", got.append, 10)
+        nodes.spin_until(lambda: nodes.probe.count_publishers("/rig/position_commands") == 1)
+        assert ctl._command_index == [1, 0]
+        ctl._keepalive.last_target_m = None
+        ctl._command_target(np.array([0.01, -0.02]))
+        nodes.spin_until(lambda: bool(got))
+        assert list(got[-1].data) == [-0.02, 0.01]  # [unit_y, unit_x]
+        assert ctl.set_parameters([Parameter("command_joints", value=["unit_x", "unit_y"])])[
+            0
+        ].successful
+        assert ctl._command_index == [0, 1]
+    finally:
+        nodes.close()
