@@ -8,6 +8,7 @@ dashboard; they are stopped at the end whatever happens, and every wait is bound
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import signal
@@ -134,6 +135,12 @@ def test_a_study_on_a_dask_cluster_equals_the_local_run(tmp_path: Path, cluster)
     assert len(client.scheduler_info()["workers"]) == 2
     local = study.run_study(tmp_path / "local", spec, seed=4, jobs=1)
     assert remote["complete"] and len(remote["conditions"]) == 2
+    assert remote["conditions"] == local["conditions"]
+    # The same on the MuJoCo engine (short: a MuJoCo episode costs about 50 native ones).
+    mujoco = dataclasses.replace(spec, engine="mujoco", episodes=4, duration_s=1.0, batch_pairs=1)
+    remote = study.run_study(tmp_path / "dask_mujoco", mujoco, seed=4, scheduler=address)
+    local = study.run_study(tmp_path / "local_mujoco", mujoco, seed=4, jobs=1)
+    assert remote["engine"] == "mujoco" and remote["complete"]
     assert remote["conditions"] == local["conditions"]
 
 
