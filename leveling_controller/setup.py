@@ -20,6 +20,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/leveling_controller"]),
         ("share/leveling_controller", ["package.xml"]),
         ("share/leveling_controller/config", glob("config/*")),
+        ("share/leveling_controller/launch", glob("launch/*")),
     ],
     zip_safe=False,
 )

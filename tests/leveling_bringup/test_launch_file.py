@@ -192,3 +192,48 @@ def plan_regex(namespace: str) -> str:
     other = ["/cellX/rig/imu", "/rosout", "/parameter_events", f"{namespace}/rigs"]
     assert all(re.search(regex, t) for t in own) and not any(re.search(regex, t) for t in other)
     return regex
+
+
+REAL_RIG = REPO / "leveling_controller" / "launch" / "real_rig.launch.xml"
+
+
+def test_the_real_rig_launch_file_starts_the_controller_alone_wired_for_ros2_control() -> None:
+    plan = load(REAL_RIG, {"input": "imu", "imu_topic": "/imu/data_raw"}, share=share)
+    assert [(p.package, p.executable, p.fqn) for p in plan.processes] == [
+        ("leveling_controller", "leveling_controller", "/leveling_controller")
+    ]
+    args = ros_args(plan.processes[0])
+    files = [args[i + 1] for i, a in enumerate(args) if a == "--params-file"]
+    config = REPO / "leveling_controller" / "config"
+    assert files == [str(config / "leveling_controller.yaml"), str(config / "real_rig.yaml")]
+    for expected in ("input:='imu'", "enabled:=false", "rig/imu:=/imu/data_raw",
+                     "rig/position_commands:=/forward_position_controller/commands",
+                     "rig/joint_states:=/joint_states"):  # fmt: skip
+        assert expected in args
+
+
+@pytest.mark.slow  # a process
+def test_the_real_rig_configuration_starts_a_controller_that_waits_and_stops_cleanly() -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    plan = load(REAL_RIG, {"input": "imu"}, share=share)
+    cmd = [sys.executable, "-m", "leveling_controller.main", *ros_args(plan.processes[0])]
+    env = {
+        **__import__("os").environ,
+        "ROS_DOMAIN_ID": "173",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    }
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+    )
+    try:
+        time.sleep(4.0)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "angles from the IMU on /imu/data" in out and "DISABLED" in out
+    assert "stopping:" in out and "Traceback" not in out
