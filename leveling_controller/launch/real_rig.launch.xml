@@ -2,10 +2,12 @@
 <!--
   The controller alone, wired for a real rig: its units behind a ros2_control forward
   command controller, its tilt from an inclinometer driver (input angles) or any IMU
-  (input imu). Nothing moves until the operator enables it (docs/controller.md):
+  (input imu). A managed node that waits to be configured and activated, by an operator or
+  a lifecycle manager, so that nothing moves before everything is ready (docs/controller.md):
 
     ros2 launch leveling_controller real_rig.launch.xml input:=imu imu_topic:=/imu/data
-    ros2 service call /leveling_controller/enable std_srvs/srv/SetBool "{data: true}"
+    ros2 lifecycle set /leveling_controller configure
+    ros2 lifecycle set /leveling_controller activate
 
   Parameters come from config/leveling_controller.yaml, then config/real_rig.yaml (the
   ros2_control conventions: no empty release, no keepalive, the command's joint order),
@@ -20,7 +22,8 @@
   <arg name="imu_topic" default="/imu/data" description="the IMU driver's sensor_msgs/Imu"/>
   <arg name="commands_topic" default="/forward_position_controller/commands" description="the forward command controller's input"/>
   <arg name="joint_states_topic" default="/joint_states" description="joint_state_broadcaster's output"/>
-  <arg name="enabled" default="false" description="level from start-up (false: wait for ~/enable)"/>
+  <arg name="autostart" default="false" description="configure and activate at once (false: wait for ros2 lifecycle set)"/>
+  <arg name="enabled" default="true" description="level once active (false: also wait for ~/enable)"/>
 
   <group>
     <push_ros_namespace namespace="$(var namespace)"/>
@@ -30,6 +33,7 @@
       <param name="network" value="$(var network)" type="str"/>
       <param name="model_path" value="$(var model_path)" type="str"/>
       <param name="input" value="$(var input)" type="str"/>
+      <param name="autostart" value="$(var autostart)" type="bool"/>
       <param name="enabled" value="$(var enabled)" type="bool"/>
       <remap from="rig/inclination" to="$(var inclination_topic)"/>
       <remap from="rig/imu" to="$(var imu_topic)"/>

@@ -28,7 +28,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.node import Node
+from rclpy.lifecycle import (
+    LifecycleNode,
+    LifecyclePublisher,
+    LifecycleState,
+    TransitionCallbackReturn,
+)
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
@@ -115,7 +120,18 @@ class ControllerNodeConfig:
         ),
     )
     enabled: bool = field(
-        default=True, metadata=ros.param("levelling enabled at start-up", read_only=True)
+        default=True,
+        metadata=ros.param(
+            "levelling enabled when first activated (then ~/enable decides)", read_only=True
+        ),
+    )
+    autostart: bool = field(
+        default=True,
+        metadata=ros.param(
+            "configure and activate on start-up (false: a managed node that waits for "
+            "`ros2 lifecycle set`, e.g. from a lifecycle manager)",
+            read_only=True,
+        ),
     )
     joint_timeout_s: float = field(
         default=0.5,
@@ -233,8 +249,18 @@ class ControllerNodeConfig:
         )
 
 
-class LevelingControllerNode(Node):
-    """Runs the T2FNN (or T1FNN) inverse controller in closed loop with the rig."""
+class LevelingControllerNode(LifecycleNode):
+    """Runs the T2FNN (or T1FNN) inverse controller in closed loop with the rig.
+
+    A managed node: configure reads the parameters, loads and checks the model and creates
+    the endpoints; activate starts levelling (a fresh policy, the operator's enable kept);
+    deactivate stops the units where they are and lets go of the rig; cleanup removes the
+    endpoints; shutdown does what deactivate and cleanup do; an exception in a transition
+    lets go of the rig and returns to unconfigured (on_error). With ``autostart`` (the
+    default) it configures and activates itself on start-up, as an unmanaged node would.
+    Parameters and the ~/enable service exist in every state; /diagnostics reports the
+    lifecycle state in every state.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(wire.CONTROLLER_NODE, **kwargs)
@@ -242,29 +268,59 @@ class LevelingControllerNode(Node):
         ros.declare(self, PolicyConfig, TUNING)
         self.config: ControllerNodeConfig = ros.read(self, ControllerNodeConfig)
         cfg = self.config
-        self.model = load_inverse_model(cfg.model_path, cfg.network)
         self._model_name = model_source(cfg.model_path)
-        try:
-            check_model_gains(self.model, cfg.max_model_gain_mm_per_deg)
-        except ValueError as error:
-            raise ModelFileError(f"{self._model_name}: {error}") from error
-        self.policy = LevelingPolicy(self.model, self._config(), enabled=cfg.enabled)
-        self._joint_pos_m: np.ndarray | None = None
-        self._joint_time_s = -math.inf
-        self._bad_joint_states = 0
+        self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
         self._received = {"samples": 0, "joint_states": 0}
         self._published = {"ticks": 0, "commands": 0, "outputs": 0}
-        self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send
-        self._command_index = cfg.command_index()
+        self._bad_joint_states = 0
+        self._operator_enabled = cfg.enabled  # ~/enable: the operator's pause, kept across states
+        self._configure_error = ""
+        self._active = False
+        self._endpoints: list[Any] = []  # what configure creates and cleanup destroys
+        self.policy: LevelingPolicy | None = None
+        self._joint_pos_m: np.ndarray | None = None
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
-        self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.CONTROLLER_STATUS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self.create_service(SetBool, wire.ENABLE, self._on_enable)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.create_timer(1.0 / cfg.rate_hz, self._tick)
+        if cfg.autostart:
+            if self.trigger_configure() is not TransitionCallbackReturn.SUCCESS:
+                raise ModelFileError(self._configure_error or "configure failed")
+            if self.trigger_activate() is not TransitionCallbackReturn.SUCCESS:
+                raise RuntimeError("activate failed")  # not reached: activate cannot fail
 
-        self._cmd_pub = self.create_publisher(
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def lifecycle_state(self) -> str:
+        """unconfigured, inactive, active, finalized, or a transition's label."""
+        label: str = self._state_machine.current_state[1]
+        return label
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.config = cfg = ros.read(self, ControllerNodeConfig)
+            self._model_name = model_source(cfg.model_path)
+            self.model = load_inverse_model(cfg.model_path, cfg.network)
+            try:
+                check_model_gains(self.model, cfg.max_model_gain_mm_per_deg)
+            except ValueError as error:
+                raise ModelFileError(f"{self._model_name}: {error}") from error
+        except (ModelFileError, TypeError, ValueError) as error:
+            self._configure_error = str(error)
+            self.get_logger().error(f"configure failed: {error}")
+            return TransitionCallbackReturn.FAILURE
+        self._joint_pos_m, self._joint_time_s = None, -math.inf
+        self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send
+        self._command_index = cfg.command_index()
+        self._cmd_pub = self.create_lifecycle_publisher(
             Float64MultiArray, wire.POSITION_COMMANDS, wire.STREAM_DEPTH
         )
-        self._out_pub = self.create_publisher(Float64MultiArray, wire.OUTPUT, wire.STREAM_DEPTH)
-        self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self._out_pub = self.create_lifecycle_publisher(
+            Float64MultiArray, wire.OUTPUT, wire.STREAM_DEPTH
+        )
         self._imu = ImuTilt(cfg.imu_mount()) if cfg.input == "imu" else None
         self._angles = (  # the angle input: the inclinometers, or an IMU
             self.create_subscription(Imu, wire.IMU, self._on_imu, qos_profile_sensor_data)
@@ -273,24 +329,76 @@ class LevelingControllerNode(Node):
                 Vector3Stamped, wire.INCLINATION, self._on_inclination, qos_profile_sensor_data
             )
         )
-        self.create_subscription(JointState, wire.JOINT_STATES, self._on_joints, 10)
-        self.create_service(SetBool, wire.ENABLE, self._on_enable)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_timer(1.0 / cfg.rate_hz, self._tick)
+        joints = self.create_subscription(JointState, wire.JOINT_STATES, self._on_joints, 10)
+        self._endpoints = [self._cmd_pub, self._out_pub, self._angles, joints]
         self.get_logger().info(
-            f"{cfg.network} from {self._model_name}, {cfg.rate_hz:g} Hz, "
-            f"step fraction {self.policy.config.step_fraction:g}, angles from "
+            f"configured: {cfg.network} from {self._model_name}, {cfg.rate_hz:g} Hz, angles "
+            "from "
             + (
                 f"the IMU on {self._angles.topic_name} (mount {list(cfg.imu_mount_rpy_deg)} deg)"
                 if self._imu is not None
                 else self._angles.topic_name
             )
         )
+        self._report_now()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = super().on_activate(state)  # the lifecycle publishers
+        self.policy = LevelingPolicy(self.model, self._config(), enabled=self._operator_enabled)
+        self._last_decision = None
+        self._active = True
+        self.get_logger().info(
+            f"activated: step fraction {self.policy.config.step_fraction:g}, "
+            + ("enabled" if self._operator_enabled else "disabled until ~/enable")
+        )
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._let_go()
+        self.get_logger().info("deactivated: the units stopped where they are, the rig let go")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._destroy_endpoints()
+        self._report_now()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self._active:
+            self._let_go()
+        self._destroy_endpoints()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error(f"a transition from {state.label} failed: letting go of the rig")
+        if self._active:
+            self._let_go()
+        self._destroy_endpoints()
+        return TransitionCallbackReturn.SUCCESS  # to unconfigured: configure again to go on
+
+    def _let_go(self) -> None:
+        """Stop the units where they are, then release the rig (``release``)."""
+        if self.policy is not None:
+            self.policy.enable(False)
+            self._control(self._now_s())  # the stop, and the release after it
+        self._active = False
+        self.policy = None
+        self._report_now()
+
+    def _destroy_endpoints(self) -> None:
+        for entity in self._endpoints:
+            if isinstance(entity, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(entity)
+            else:
+                self.destroy_subscription(entity)
+        self._endpoints = []
+        self._active = False
+        self.policy = None
 
     def destroy_node(self) -> None:
         """Release the rig's command topic (``release``) so a successor may command."""
-        if self.context.ok():  # else the graph is gone and there is nothing to release
+        if self._active and self.context.ok():  # else nothing to release, or no graph
             self._release()
         counts = {**self._received, **self._published}
         self.get_logger().info("stopping: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
@@ -311,9 +419,10 @@ class LevelingControllerNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         self.config = ros.read(self, ControllerNodeConfig)
-        self._keepalive.period_s = self.config.command_keepalive_s or math.inf
-        self._command_index = self.config.command_index()
-        if any(p.name in TUNING for p in params):
+        if self._endpoints:  # configured: what runs takes the new values at once
+            self._keepalive.period_s = self.config.command_keepalive_s or math.inf
+            self._command_index = self.config.command_index()
+        if self.policy is not None and any(p.name in TUNING for p in params):
             self.policy.reconfigure(self._config())
             self.get_logger().info(f"policy reconfigured: {asdict(self.policy.config)}")
 
@@ -323,13 +432,16 @@ class LevelingControllerNode(Node):
 
     def _on_inclination(self, msg: Vector3Stamped) -> None:
         self._received["samples"] += 1
-        theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
-        self.policy.add_sample(self._now_s(), theta_deg)
+        if self.policy is not None:  # inactive: received, not used
+            theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
+            self.policy.add_sample(self._now_s(), theta_deg)
 
     def _on_imu(self, msg: Imu) -> None:
         self._received["samples"] += 1
+        if self.policy is None or self._imu is None:  # inactive: received, not used
+            return
         a = msg.linear_acceleration
-        theta_deg = self._imu.angles_deg((a.x, a.y, a.z)) if self._imu is not None else None
+        theta_deg = self._imu.angles_deg((a.x, a.y, a.z))
         # A non-finite reading goes to the policy as NaN: rejected and counted there.
         self.policy.add_sample(
             self._now_s(), (math.nan, math.nan) if theta_deg is None else theta_deg
@@ -349,8 +461,17 @@ class LevelingControllerNode(Node):
         self._joint_pos_m, self._joint_time_s = pos, self._now_s()
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        response.message = self.policy.enable(bool(request.data))
-        response.success = True
+        """The operator's pause inside the active state; remembered in the others."""
+        self._operator_enabled = bool(request.data)
+        if self.policy is None:
+            response.success = False
+            response.message = (
+                f"{self.lifecycle_state}: not active; levelling will be "
+                f"{'enabled' if request.data else 'disabled'} when activated"
+            )
+        else:
+            response.message = self.policy.enable(bool(request.data))
+            response.success = True
         self.get_logger().info(f"enable({bool(request.data)}): {response.message}")
         self._tick()  # act (stop the units) and report now, not at the next tick
         return response
@@ -358,6 +479,15 @@ class LevelingControllerNode(Node):
     # ------------------------------------------------------------------ control
     def _tick(self) -> None:
         now = self._now_s()
+        if self.policy is not None:
+            self._control(now)
+        elif now >= self._next_diag_s:  # not active: the lifecycle state, periodically
+            self._next_diag_s = now + self.config.diagnostics_period_s
+            self._publish_lifecycle_status()
+
+    def _control(self, now: float) -> None:
+        """One control step of the active node: command, output and report."""
+        assert self.policy is not None
         fresh = now - self._joint_time_s <= self.config.joint_timeout_s
         decision = self.policy.step(now, self._joint_pos_m if fresh else None)
         self._published["ticks"] += 1
@@ -418,6 +548,26 @@ class LevelingControllerNode(Node):
             )
         return sources
 
+    def _report_now(self) -> None:
+        """Report at the next tick (a lifecycle change), not a period later."""
+        self._next_diag_s = -math.inf
+
+    def _publish_lifecycle_status(self) -> None:
+        """The report of a node that is not active: its lifecycle state, WARN."""
+        label = self.lifecycle_state
+        reason = f"configure failed: {self._configure_error}" if self._configure_error else ""
+        values = {
+            "lifecycle": label,
+            "state": "-",
+            "reason": reason or f"{label}: not levelling",
+            "network": self.config.network,
+            "input": self.config.input,
+            "model": self._model_name,
+            "samples_received": str(self._received["samples"]),
+            "joint_states_received": str(self._received["joint_states"]),
+        }
+        self._send_status(DiagnosticStatus.WARN, f"{label}: not active", values)
+
     def _publish_diagnostics(self, decision: Decision) -> None:
         level = _LEVELS[decision.state]
         message = f"{decision.state}: {decision.reason}"
@@ -427,6 +577,7 @@ class LevelingControllerNode(Node):
         if sources > 1:
             message += f"; {sources} publishers on {self._angles.topic_name}"
         values = {
+            "lifecycle": self.lifecycle_state,
             "state": str(decision.state),
             "reason": decision.reason,
             "network": self.config.network,
@@ -438,10 +589,13 @@ class LevelingControllerNode(Node):
             "last_target_m": _fmt(self._keepalive.last_target_m),
             "samples_received": str(self._received["samples"]),
             "joint_states_received": str(self._received["joint_states"]),
-            "rejected_samples": str(self.policy.rejected_samples),
+            "rejected_samples": str(self.policy.rejected_samples if self.policy else 0),
             "bad_joint_states": str(self._bad_joint_states),
             "inclination_publishers": str(sources),
         }
+        self._send_status(level, message, values)
+
+    def _send_status(self, level: bytes, message: str, values: dict[str, str]) -> None:
         status = DiagnosticStatus(
             level=level,
             name=self.status_name,

@@ -206,14 +206,14 @@ def test_the_real_rig_launch_file_starts_the_controller_alone_wired_for_ros2_con
     files = [args[i + 1] for i, a in enumerate(args) if a == "--params-file"]
     config = REPO / "leveling_controller" / "config"
     assert files == [str(config / "leveling_controller.yaml"), str(config / "real_rig.yaml")]
-    for expected in ("input:='imu'", "enabled:=false", "rig/imu:=/imu/data_raw",
+    for expected in ("input:='imu'", "autostart:=false", "enabled:=true", "rig/imu:=/imu/data_raw",
                      "rig/position_commands:=/forward_position_controller/commands",
                      "rig/joint_states:=/joint_states"):  # fmt: skip
         assert expected in args
 
 
 @pytest.mark.slow  # a process
-def test_the_real_rig_configuration_starts_a_controller_that_waits_and_stops_cleanly() -> None:
+def test_the_real_rig_controller_starts_unconfigured_and_stops_cleanly_in_that_state() -> None:
     import signal
     import subprocess
     import sys
@@ -235,5 +235,6 @@ def test_the_real_rig_configuration_starts_a_controller_that_waits_and_stops_cle
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
-    assert "angles from the IMU on /imu/data" in out and "DISABLED" in out
+    assert "angles from the IMU on /imu/data" not in out  # managed: not configured yet
+    assert "stopping: 0 samples" in out
     assert "stopping:" in out and "Traceback" not in out
