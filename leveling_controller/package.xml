@@ -3,7 +3,7 @@
 <package format="3">
   <name>leveling_controller</name>
   <version>0.1.0</version>
-  <description>T2FNN inverse controller that levels an eccentric payload on a cable-driven parallel mechanism: the node, its policy, the shipped models and config. What a robot installs.</description>
+  <description>T2FNN inverse controller that levels an eccentric payload on a cable-driven parallel mechanism: the managed node, its policy, the shipped models, its config and the real-rig launch file. What a robot installs.</description>
   <maintainer email="maintainers@t2fnn-leveling.invalid">t2fnn-leveling maintainers</maintainer>
   <license>Apache-2.0</license>
   <buildtool_depend>ament_python</buildtool_depend>
@@ -18,6 +18,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <!-- rclpy.lifecycle (the managed node) serves and publishes lifecycle_msgs. -->
+  <exec_depend>lifecycle_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

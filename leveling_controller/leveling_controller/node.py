@@ -286,11 +286,13 @@ class LevelingControllerNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(1.0 / cfg.rate_hz, self._tick)
+        self._starting = cfg.autostart
         if cfg.autostart:
             if self.trigger_configure() is not TransitionCallbackReturn.SUCCESS:
                 raise ModelFileError(self._configure_error or "configure failed")
             if self.trigger_activate() is not TransitionCallbackReturn.SUCCESS:
                 raise RuntimeError("activate failed")  # not reached: activate cannot fail
+            self._starting = False
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -310,7 +312,8 @@ class LevelingControllerNode(LifecycleNode):
                 raise ModelFileError(f"{self._model_name}: {error}") from error
         except (ModelFileError, TypeError, ValueError) as error:
             self._configure_error = str(error)
-            self.get_logger().error(f"configure failed: {error}")
+            if not self._starting:  # at start-up the error ends the process in one line
+                self.get_logger().error(f"configure failed: {error}")
             return TransitionCallbackReturn.FAILURE
         self._joint_pos_m, self._joint_time_s = None, -math.inf
         self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send

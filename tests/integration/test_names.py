@@ -23,6 +23,7 @@ DEFAULT_TOPICS = {
     "/leveling/output": "std_msgs/msg/Float64MultiArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/clock": "rosgraph_msgs/msg/Clock",
+    "/leveling_controller/transition_event": "lifecycle_msgs/msg/TransitionEvent",  # managed
 }
 DEFAULT_SERVICES = {
     "/rig/reset": "std_srvs/srv/Trigger",
