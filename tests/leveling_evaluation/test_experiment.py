@@ -184,7 +184,8 @@ def test_the_protocols_on_mujoco_and_the_report_of_both_engines(tmp_path: Path) 
     assert f"| {fmt_ci(mj['comparison']['std_ratio'])} | {mj['comparison']['verdict']} |" in text
     # The stub gives both studies the same numbers: every verdict agrees, intervals overlap.
     assert "| payload mass | 20-80 | MuJoCo | 40 | 0.500 [0.500, 0.500] |" in text
-    assert "The verdicts agree between the engines in 4 of 4 conditions" in text
+    assert "The verdicts agree between the engines in 4 of 4 conditions; in 0 the two" in text
+    assert "the verdicts do not depend on the plant model" in text
     assert "| MuJoCo | PI baseline |" in text
 
 

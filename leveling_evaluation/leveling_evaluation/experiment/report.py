@@ -279,13 +279,34 @@ def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
                 f"{fmt_ci(row['settle_diff_s'], 3)} | {success} | "
                 f"{overlap if engine == 'MuJoCo' else ''} |"
             )
-    compared = sum((c["field"], c["level"]) in native for c in mj_study["conditions"])
-    ratios = [c["std_ratio"]["estimate"] for c in mj_study["conditions"]]
+    pairs = [(native[(c["field"], c["level"])], c) for c in mj_study["conditions"]
+             if (c["field"], c["level"]) in native]  # fmt: skip
+    apart = sum(
+        a["std_ratio"]["ci95"][1] < b["std_ratio"]["ci95"][0]
+        or b["std_ratio"]["ci95"][1] < a["std_ratio"]["ci95"][0]
+        for a, b in pairs
+    )
+    ratios = [c["std_ratio"]["estimate"] for pair in pairs for c in pair]
+    spread = max(abs(r - 1.0) for r in ratios) if ratios else float("nan")
+    practical = spread < PRACTICAL_RATIO_DIFFERENCE
     lines += [
         "",
-        f"The verdicts agree between the engines in {agree} of {compared} conditions. On "
-        f"MuJoCo every ratio lies between {min(ratios):.3f} and {max(ratios):.3f}, within "
-        f"{100 * max(abs(r - 1.0) for r in ratios):.1f} % of 1.",
+        f"The verdicts agree between the engines in {agree} of {len(pairs)} conditions; in "
+        f"{apart} the two intervals do not overlap"
+        + (
+            ": the resolved differences between the networks depend on the plant model, so "
+            "such a verdict is not a property of the controllers alone."
+            if apart or agree < len(pairs)
+            else ": the verdicts do not depend on the plant model."
+        )
+        + " On both engines every ratio of "
+        f"these conditions lies between {min(ratios):.3f} and {max(ratios):.3f}, within "
+        f"{100 * spread:.1f} % of 1"
+        + (
+            ": on either plant the two networks are practically equally consistent."
+            if practical
+            else ", beyond the 5 % this report calls practically equal."
+        ),
         "",
     ]
     return lines
