@@ -315,6 +315,7 @@ class LevelingControllerNode(LifecycleNode):
             if not self._starting:  # at start-up the error ends the process in one line
                 self.get_logger().error(f"configure failed: {error}")
             return TransitionCallbackReturn.FAILURE
+        self._configure_error = ""
         self._joint_pos_m, self._joint_time_s = None, -math.inf
         self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send
         self._command_index = cfg.command_index()
