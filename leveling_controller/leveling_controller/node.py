@@ -43,7 +43,7 @@ from std_srvs.srv import SetBool
 from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import NodeSpec
-from leveling_common.validation import distinct_names, positive_finite
+from leveling_common.validation import distinct_names, non_negative_finite, positive_finite
 from leveling_controller.imu_input import ImuMount, ImuTilt
 from leveling_controller.policy import (
     NETWORKS,
@@ -212,27 +212,18 @@ class ControllerNodeConfig:
     def __post_init__(self) -> None:
         positive_finite(self, "rate_hz", "joint_timeout_s", "diagnostics_period_s")
         positive_finite(self, "max_model_gain_mm_per_deg")
-        if not (math.isfinite(self.command_keepalive_s) and self.command_keepalive_s >= 0.0):
-            raise ValueError(
-                f"parameter command_keepalive_s must be >= 0, got {self.command_keepalive_s}"
-            )
-        if self.release not in RELEASES:
-            raise ValueError(
-                f"parameter release must be one of {', '.join(RELEASES)}, got {self.release!r}"
-            )
+        non_negative_finite(self, "command_keepalive_s")  # 0: never re-send
+        for name, choices in (("network", NETWORKS), ("input", INPUTS), ("release", RELEASES)):
+            if getattr(self, name) not in choices:
+                raise ValueError(
+                    f"parameter {name} must be one of {', '.join(choices)}, "
+                    f"got {getattr(self, name)!r}"
+                )
+        distinct_names(self, "joint_names", 2)
         if self.command_joints and sorted(self.command_joints) != sorted(self.joint_names):
             raise ValueError(
                 f"parameter command_joints must order the joint_names {list(self.joint_names)}, "
                 f"got {list(self.command_joints)}"
-            )
-        if self.network not in NETWORKS:
-            raise ValueError(
-                f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}"
-            )
-        distinct_names(self, "joint_names", 2)
-        if self.input not in INPUTS:
-            raise ValueError(
-                f"parameter input must be one of {', '.join(INPUTS)}, got {self.input!r}"
             )
         self.imu_mount()  # checks the mount and the table
 
@@ -275,9 +266,8 @@ class LevelingControllerNode(LifecycleNode):
         self._bad_joint_states = 0
         self._operator_enabled = cfg.enabled  # ~/enable: the operator's pause, kept across states
         self._configure_error = ""
-        self._active = False
         self._endpoints: list[Any] = []  # what configure creates and cleanup destroys
-        self.policy: LevelingPolicy | None = None
+        self.policy: LevelingPolicy | None = None  # exists while active, and only then
         self._joint_pos_m: np.ndarray | None = None
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
@@ -351,7 +341,6 @@ class LevelingControllerNode(LifecycleNode):
         result = super().on_activate(state)  # the lifecycle publishers
         self.policy = LevelingPolicy(self.model, self._config(), enabled=self._operator_enabled)
         self._last_decision = None
-        self._active = True
         self.get_logger().info(
             f"activated: step fraction {self.policy.config.step_fraction:g}, "
             + ("enabled" if self._operator_enabled else "disabled until ~/enable")
@@ -369,24 +358,21 @@ class LevelingControllerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        if self._active:
-            self._let_go()
+        self._let_go()
         self._destroy_endpoints()
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.get_logger().error(f"a transition from {state.label} failed: letting go of the rig")
-        if self._active:
-            self._let_go()
+        self._let_go()
         self._destroy_endpoints()
         return TransitionCallbackReturn.SUCCESS  # to unconfigured: configure again to go on
 
     def _let_go(self) -> None:
-        """Stop the units where they are, then release the rig (``release``)."""
+        """If active, stop the units where they are, then release the rig (``release``)."""
         if self.policy is not None:
             self.policy.enable(False)
             self._control(self._now_s())  # the stop, and the release after it
-        self._active = False
         self.policy = None
         self._report_now()
 
@@ -397,12 +383,11 @@ class LevelingControllerNode(LifecycleNode):
             else:
                 self.destroy_subscription(entity)
         self._endpoints = []
-        self._active = False
         self.policy = None
 
     def destroy_node(self) -> None:
         """Release the rig's command topic (``release``) so a successor may command."""
-        if self._active and self.context.ok():  # else nothing to release, or no graph
+        if self.policy is not None and self.context.ok():  # active, and the graph is there
             self._release()
         counts = {**self._received, **self._published}
         self.get_logger().info("stopping: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
