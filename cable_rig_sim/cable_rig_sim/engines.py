@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, TypeAlias
 
+import numpy as np
+
 from cable_rig_sim.params import RigParams
 
 if TYPE_CHECKING:
@@ -76,3 +78,18 @@ def make_batch(
 
         return MujocoBatch(params, seeds, unit_backlash_mm)
     raise unknown_engine(engine)
+
+
+def levelling_position_m(rig: Rig) -> np.ndarray:
+    """Unit positions [u_x, u_y] (m) at which the table rests level: Newton's method on the
+    rig's own statics (`rest_pose_at`), so on either engine its own answer."""
+    u = np.zeros(2)
+    for _ in range(8):
+        tilt = rig.rest_pose_at(u)[0]
+        if np.max(np.abs(tilt)) < 1e-12:  # rad: nothing left to gain
+            break
+        jac = np.column_stack(
+            [(rig.rest_pose_at(u + du)[0] - tilt) / 1e-5 for du in np.eye(2) * 1e-5]
+        )
+        u = u - np.linalg.solve(jac, tilt)
+    return u

@@ -35,24 +35,6 @@ SWING_S = 12.0  # simulated time after the units arrive, before the levelled fra
 LEVEL_RGBA = (0.2, 0.85, 0.3, 0.35)
 
 
-def level_units_m(rig: MujocoRig) -> np.ndarray:
-    """Unit positions (m) at which MuJoCo's statics hold the table level: Newton's method
-    on `rest_pose_at`, from the nominal crossed gain of 10 mm/deg."""
-    u = np.zeros(2)
-    tilt, _ = rig.rest_pose_at(u)
-    for _ in range(12):
-        if np.max(np.abs(tilt)) < 1e-7:
-            break
-        jac = np.empty((2, 2))
-        for j in range(2):
-            du = np.zeros(2)
-            du[j] = 1e-4
-            jac[:, j] = (rig.rest_pose_at(u + du)[0] - tilt) / 1e-4
-        u = u - np.linalg.solve(jac, tilt)
-        tilt, _ = rig.rest_pose_at(u)
-    return u
-
-
 def _frame(renderer: Any, rig: MujocoRig) -> np.ndarray:
     """One frame of the rig as it is now, from a fixed free camera (RGB, uint8)."""
     import mujoco
@@ -157,10 +139,13 @@ def main(argv: list[str] | None = None) -> int:
         params = to_rig_params(rig_values(args.params_file, args.overrides))
         if args.units_mm is not None and not np.all(np.isfinite(args.units_mm)):
             raise ValueError(f"--units-mm must be finite, got {args.units_mm}")
+        from cable_rig_sim.engines import levelling_position_m
         from cable_rig_sim.mujoco_rig import MujocoRig
 
         rig = MujocoRig(params)
-        units_m = level_units_m(rig) if args.units_mm is None else 1e-3 * np.array(args.units_mm)
+        units_m = (
+            levelling_position_m(rig) if args.units_mm is None else 1e-3 * np.array(args.units_mm)
+        )
         stroke = params.unit_stroke_m
         units_m = np.clip(units_m, -stroke, stroke)
     except (OSError, yaml.YAMLError, ValueError, StaticsError, np.linalg.LinAlgError) as e:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from angle_sensor_sim.model import Inclinometer, InclinometerParams
+from cable_rig_sim.engines import levelling_position_m
 from cable_rig_sim.mujoco_rig import MujocoRig
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.physics import CableRig
@@ -38,18 +39,6 @@ def note_gain_mm_per_deg(p: RigParams) -> float:
     """rig-physics.md: K ~ 17.45 d (sqrt(L0^2 - d^2) + |g_z|) / L0 mm/deg."""
     d, l0 = p.half_diagonal_m, p.leg_rest_length_m
     return MM_PER_DEG * d * (math.sqrt(l0**2 - d**2) + abs(p.cog_offset_m[2])) / l0
-
-
-def levelling_position_m(rig: Rig) -> np.ndarray:
-    """Unit positions whose rest tilt is zero (Newton on the engine's own statics)."""
-    u = np.zeros(2)
-    for _ in range(8):
-        tilt = rig.rest_pose_at(u)[0]
-        jac = np.column_stack(
-            [(rig.rest_pose_at(u + du)[0] - tilt) / 1e-5 for du in np.eye(2) * 1e-5]
-        )
-        u = u - np.linalg.solve(jac, tilt)
-    return u
 
 
 def record(rig: Rig, seconds: float, dt_s: float = 0.01) -> tuple[np.ndarray, np.ndarray]:

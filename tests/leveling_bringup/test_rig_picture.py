@@ -26,13 +26,13 @@ def picture(tmp_path: Path, *args: str, gl: str = "egl") -> subprocess.Completed
 
 
 def test_the_level_position_is_mujocos_own_and_agrees_with_the_native_statics() -> None:
+    from cable_rig_sim.engines import levelling_position_m
     from cable_rig_sim.mujoco_rig import MujocoRig
     from cable_rig_sim.physics import CableRig
-    from leveling_bringup.rig_picture import level_units_m
 
     params = RigParams(initial_tilt_deg=(5.8, 2.7))
     rig = MujocoRig(params)
-    u = level_units_m(rig)
+    u = levelling_position_m(rig)
     tilt, tensions = rig.rest_pose_at(u)
     assert np.max(np.abs(tilt)) < 1e-7
     # The native engine's statics put the table level at the same unit positions, with
