@@ -259,18 +259,18 @@ def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
         "settling T2 - T1 (s) [95 % CI] | levelled in 20 s, T2FNN / T1FNN | intervals overlap |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    agree = 0
+    agree = apart = 0
+    pairs = []  # (native, MuJoCo) records of the conditions both studies ran
     for c in mj_study["conditions"]:
-        mine = [("MuJoCo", c)]
         other = native.get((c["field"], c["level"]))
-        if other is not None:
-            mine.insert(0, ("native", other))
         overlap = ""
         if other is not None:
+            pairs.append((other, c))
             (a_lo, a_hi), (b_lo, b_hi) = other["std_ratio"]["ci95"], c["std_ratio"]["ci95"]
             overlap = "yes" if a_lo <= b_hi and b_lo <= a_hi else "no"
+            apart += overlap == "no"
             agree += other["verdict"] == c["verdict"]
-        for engine, row in mine:
+        for engine, row in ([("native", other)] if other is not None else []) + [("MuJoCo", c)]:
             level = row["level"] if row["factor"] != "nominal" else "all at default"
             success = " / ".join(f"{100 * row['success'][n]:.1f} %" for n in ("t2fnn", "t1fnn"))
             lines.append(
@@ -279,13 +279,6 @@ def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
                 f"{fmt_ci(row['settle_diff_s'], 3)} | {success} | "
                 f"{overlap if engine == 'MuJoCo' else ''} |"
             )
-    pairs = [(native[(c["field"], c["level"])], c) for c in mj_study["conditions"]
-             if (c["field"], c["level"]) in native]  # fmt: skip
-    apart = sum(
-        a["std_ratio"]["ci95"][1] < b["std_ratio"]["ci95"][0]
-        or b["std_ratio"]["ci95"][1] < a["std_ratio"]["ci95"][0]
-        for a, b in pairs
-    )
     ratios = [c["std_ratio"]["estimate"] for pair in pairs for c in pair]
     spread = max(abs(r - 1.0) for r in ratios) if ratios else float("nan")
     practical = spread < PRACTICAL_RATIO_DIFFERENCE

@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from angle_sensor_sim.model import InclinometerParams
-from cable_rig_sim.engines import ENGINES
+from cable_rig_sim.engines import ENGINES, unknown_engine
 from cable_rig_sim.params import RigParams
 from leveling_controller.policy import DEFAULT_MODEL_PATH
 from leveling_evaluation.episodes import EpisodeSpec
@@ -290,7 +290,7 @@ def parse_spec(doc: dict) -> StudySpec:
 
 def _engine(value: object) -> str:
     if value not in ENGINES:
-        raise StudySpecError(f"engine must be one of {', '.join(ENGINES)}, got {value!r}")
+        raise StudySpecError(str(unknown_engine(value)))
     return str(value)
 
 
