@@ -590,13 +590,12 @@ def picture(
 ) -> str:
     """The MuJoCo scene at the start tilt and at the run's final unit positions, rendered
     headless in a child process (`rig_picture`); one line saying where, or why not."""
+    given = launch_arguments(args, "", tilt_deg)  # the payload the run's rig was given
     overrides = [f"initial_tilt_deg:=[{tilt_deg[0]!r},{tilt_deg[1]!r}]"]
-    for item in args.launch_arg:
-        name, _, value = item.partition(":=")
-        if name == "payload_mass_kg":
-            overrides.append(item)
-        elif name == "cog_depth_m":
-            overrides.append(f"cog_offset_m:=[0.0,0.0,-{value}]")
+    if "payload_mass_kg" in given:
+        overrides.append(f"payload_mass_kg:={given['payload_mass_kg']}")
+    if "cog_depth_m" in given:
+        overrides.append(f"cog_offset_m:=[0.0,0.0,-{given['cog_depth_m']}]")
     cmd = [sys.executable, "-m", "leveling_bringup.rig_picture", "-o", str(path)]
     cmd += [a for o in overrides for a in ("-p", o)]
     cmd += ["--units-mm", *(repr(float(u)) for u in units_mm)]
