@@ -345,7 +345,7 @@ def _record_with(
     try:
         writer.open()
         # A signal only ends the spin: no exception lands inside a write.
-        with stop.waking(node):
+        with stop.waking(node, executor):
             run(
                 executor,
                 recorder,

@@ -16,6 +16,10 @@ Two rclpy traps shape the spin loop (``spin_until_stopped``):
   executor's wait returns only when an entity is ready: on simulated time with no /clock
   nothing ever is. So the C-level wake-up fd (``signal.set_wakeup_fd``) is read by a thread
   that triggers a guard condition, which ends the wait at once, in every state.
+  rclpy's C++ ``EventsExecutor`` (``events_executor``) takes no guard conditions, and its
+  ``wake()`` does not end ``spin_once`` (both tried on rclpy 7.1.5): it is spun with a
+  timeout instead, which costs it nothing (its timeout is no Python timer), and a signal
+  is seen within ``EVENTS_POLL_S``.
 
 Exit codes: 0 after SIGINT or SIGTERM (or an external shutdown), 2 with one line on stderr
 when the node cannot start (bad ``--ros-args``, a bad parameter, an unusable model file);
@@ -51,7 +55,9 @@ class NodeSpec:
     Attributes:
         make_node: builds the node (after rclpy.init, in the global context).
         startup_errors: what ``make_node`` raises for bad parameters or files: one line, 2.
-        make_executor: builds the executor (default: single-threaded).
+        make_executor: builds the executor (default: rclpy's single-threaded one, which
+            serves every kind of entity; ``events_executor`` costs a node a fraction of the
+            CPU, but serves no Python waitables or guard conditions).
     """
 
     make_node: Callable[[], Node]
@@ -67,8 +73,9 @@ class StopSignals:
        an import instead is not safe: rclpy turns it into an ImportError with a traceback.
     2. From ``defer()`` (call it right before ``rclpy.init``): a signal is recorded in
        ``requested`` and start-up runs on; check ``requested`` before doing more.
-    3. In ``with waking(node)``: a signal also triggers a guard condition of ``node``, so an
-       executor waiting on that node returns at once, whatever else is or is not ready.
+    3. In ``with waking(node, executor)``: a signal also triggers a guard condition of
+       ``node``, so an executor waiting on that node returns at once, whatever else is or is
+       not ready (an events executor, which takes no guard, is spun with a timeout instead).
 
     Later signals, while stopping, are recorded and otherwise ignored: no traceback.
     """
@@ -111,13 +118,16 @@ class StopSignals:
         self._deferred = True
 
     @contextmanager
-    def waking(self, node: Node) -> Iterator[None]:
+    def waking(self, node: Node, executor: Executor) -> Iterator[None]:
         """Stage 3, for the ``with`` block: a signal also triggers a guard condition of ``node``.
 
         The guard is dropped at the block's end, before ``node`` may be destroyed: a late
         signal must not trigger a destroyed guard.
         """
         self._deferred = True
+        if not _takes_guards(executor):
+            yield  # spin_until_stopped polls it
+            return
         guard = node.create_guard_condition(lambda: None)
         with self._lock:
             self._guard = guard
@@ -145,13 +155,31 @@ class StopSignals:
                     self._guard.trigger()  # rcl guard conditions: any thread may trigger
 
 
+EVENTS_POLL_S = 0.1  # how soon an events executor sees a stop signal
+
+
+def events_executor() -> Executor:
+    """rclpy's C++ events executor: waits and dispatches without rebuilding a wait set."""
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def _takes_guards(executor: Executor) -> bool:
+    """Whether ``executor`` is one of rclpy's Python executors (the events executor is not)."""
+    from rclpy.executors import Executor
+
+    return isinstance(executor, Executor)
+
+
 def spin_until_stopped(executor: Executor, stop: StopSignals) -> None:
     """Spin ``executor`` until a stop signal (inside ``stop.waking``) or an external shutdown."""
     from rclpy.executors import ExternalShutdownException
 
+    timeout_s = None if _takes_guards(executor) else EVENTS_POLL_S
     try:
         while not stop.requested:
-            executor.spin_once()
+            executor.spin_once(timeout_sec=timeout_s)
     except ExternalShutdownException:
         pass
 
@@ -189,7 +217,7 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
             except spec.startup_errors as error:
                 _fail(prog, str(error) or type(error).__name__)
             spinner.add_node(node)
-            with stop.waking(node):
+            with stop.waking(node, spinner):
                 spin_until_stopped(spinner, stop)
         finally:
             spinner.shutdown()

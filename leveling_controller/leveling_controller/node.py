@@ -42,7 +42,7 @@ from std_srvs.srv import SetBool
 
 from leveling_common import interface as wire
 from leveling_common import params as ros
-from leveling_common.node_main import NodeSpec
+from leveling_common.node_main import NodeSpec, events_executor
 from leveling_common.validation import distinct_names, non_negative_finite, positive_finite
 from leveling_controller.imu_input import ImuMount, ImuTilt
 from leveling_controller.policy import (
@@ -605,6 +605,9 @@ def _fmt(values: Any) -> str:
 
 # Started by ``leveling-controller`` (leveling_controller.main): a bad model or parameter is
 # one line and exit code 2.
+# The events executor: rclpy's wait-set rebuild on every wake-up was most of the node's CPU.
 NODE_SPEC = NodeSpec(
-    LevelingControllerNode, (ModelFileError, TypeError, ValueError, ParameterException)
+    LevelingControllerNode,
+    (ModelFileError, TypeError, ValueError, ParameterException),
+    events_executor,
 )

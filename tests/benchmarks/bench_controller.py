@@ -198,7 +198,24 @@ def policy_step_cost() -> None:
     )
 
 
-def between_processes(seconds: float = 10.0, rate_hz: float = 50.0) -> None:
+# The controller as its executable starts it; with rclpy's single-threaded executor (the
+# executor it had before the events executor), the same-run baseline; and the floor.
+_EXECUTORS = {
+    "events executor": [],
+    "single-threaded executor (before)": [
+        "-c",
+        "import dataclasses, sys; import leveling_controller.node as n; "
+        "n.NODE_SPEC = dataclasses.replace(n.NODE_SPEC, make_executor=None); "
+        "from leveling_common.node_main import run_node; "
+        "run_node('leveling_controller', 'leveling_controller.node', sys.argv)",
+    ],
+    "a do-nothing node on the events executor (the floor)": ["-m", "tests.benchmarks.plain_node"],
+}
+
+
+def between_processes(
+    seconds: float = 10.0, rate_hz: float = 50.0, executor_name: str = "events executor"
+) -> None:
     """Latency sample -> command and the controller's CPU share, controller in its own process."""
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
@@ -211,8 +228,9 @@ def between_processes(seconds: float = 10.0, rate_hz: float = 50.0) -> None:
     domain = random.choice(ISOLATED_DOMAIN_IDS)
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     exe = Path(sys.executable).parent / "leveling-controller"
+    start = [sys.executable, *_EXECUTORS[executor_name]] if _EXECUTORS[executor_name] else [exe]
     proc = subprocess.Popen(
-        [str(exe), "--ros-args", "-p", f"rate_hz:={rate_hz}", "--log-level", "warn"],
+        [*map(str, start), "--ros-args", "-p", f"rate_hz:={rate_hz}", "--log-level", "warn"],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -281,13 +299,10 @@ def between_processes(seconds: float = 10.0, rate_hz: float = 50.0) -> None:
         # Includes up to one control period of waiting for the next tick, by design.
         lat_ms = 1e3 * np.array(lat)
         print(
-            f"latency /rig/inclination -> /rig/position_commands between processes at "
-            f"rate_hz {rate_hz:g}: p50 {np.percentile(lat_ms, 50):.1f} ms, p99 "
+            f"{executor_name}, rate_hz {rate_hz:g} (20 Hz samples, 100 Hz joint states): "
+            f"controller CPU {100 * cpu_share:.1f} % of one core; latency /rig/inclination -> "
+            f"/rig/position_commands p50 {np.percentile(lat_ms, 50):.1f} ms, p99 "
             f"{np.percentile(lat_ms, 99):.1f} ms ({len(lat)} of {len(sent) - 1} samples answered)"
-        )
-        print(
-            f"controller CPU at rate_hz {rate_hz:g} (20 Hz samples, 100 Hz joint states): "
-            f"{100 * cpu_share:.1f} % of one core"
         )
     finally:
         proc.send_signal(2)
@@ -310,7 +325,8 @@ def main() -> None:
     closed_loop()
     policy_step_cost()
     for rate_hz in (50.0, 200.0):
-        between_processes(rate_hz=rate_hz)
+        for name in _EXECUTORS:
+            between_processes(rate_hz=rate_hz, executor_name=name)
 
 
 if __name__ == "__main__":
