@@ -308,6 +308,11 @@ class RigBatch:
         energy: np.ndarray = 0.5 * (kin + pot)
         return energy
 
+    @property
+    def rest_hook_m(self) -> np.ndarray:
+        """Hook positions (N, 3) in the body frame at the tracked rest pose (the statics')."""
+        return self._hook
+
     # ----------------------------------------------------------------- payload change
     def hook_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Horizontal hook positions (N, 2) and velocities from the body state."""

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cable_rig_sim.params import RigParams, corners_m, diagonals, total_mass_kg
+from cable_rig_sim.params import RigParams, corners_m, slider_positions_m, total_mass_kg
 
 # The hook's mass as a share of the load: small enough to change the rocking inertia by
 # under 1 %, large enough that its mode on the legs (kHz for a lighter one) can be stepped.
@@ -43,12 +43,6 @@ HOOK_OMEGA_DT = 1.0
 CORNERS = ("A", "B", "C", "D")
 # Leg k runs through its corner to the slider of its diagonal (A, C: unit x; B, D: unit y).
 LEG_SLIDER = {"A": "x", "B": "y", "C": "x", "D": "y"}
-
-
-def slider_positions_m(p: RigParams, slider_m: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Body-frame slider positions (2, 3): a slider moves opposite to the leg it shortens."""
-    pos: np.ndarray = -np.asarray(slider_m, float)[:, None] * np.stack(diagonals(p))
-    return pos
 
 
 def hook_mode_rad_s(p: RigParams) -> float:

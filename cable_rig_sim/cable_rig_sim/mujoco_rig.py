@@ -26,8 +26,10 @@ from cable_rig_sim.params import (
     Weight,
     diagonals,
     payload_params,
+    slider_positions_m,
     total_mass_kg,
 )
+from cable_rig_sim.scene import RigScene
 
 # Degrees of freedom: rope_x, rope_y (hinges at the trolley), then the table's free joint:
 # linear velocity of the body origin in world axes (2, 3, 4), angular in body axes (5, 6, 7).
@@ -105,10 +107,15 @@ class MujocoRig:
         m.body_sameframe[self._table] = 0
         self._legs = _rows([m.tendon(f"leg_{c}").id for c in mujoco_model.CORNERS])
         self._accel = m.sensor("inclinometer").adr[0]
+        self._hook_site = m.site("hook").id
+        self._rope = m.body("rope").id
+        self._corner_sites = [m.site(f"corner_{c}").id for c in mujoco_model.CORNERS]
+        self._weight_bodies = [m.body(f"weight_{i}").id for i in range(len(params.added_weights))]
+        self._scene_data = mujoco.MjData(m)
         self._leg_rest_m = params.leg_rest_length_m + params.half_diagonal_m
         self._leg_damping = mujoco_model.leg_damping_n_s_per_m(params)
         self._diag = np.stack(diagonals(params))  # rows e1, e2
-        self._slider_dirs = mujoco_model.slider_positions_m(params, np.ones(2))  # per metre
+        self._slider_dirs = slider_positions_m(params, np.ones(2))  # per metre
         if params.initial_tilt_deg is not None:
             cog[:2] = self._cog_for_tilt(np.radians(params.initial_tilt_deg), cog)
         self.cog_offset_m: tuple[float, float, float] = (
@@ -120,7 +127,7 @@ class MujocoRig:
         self._set_damping()
 
     def _set_sliders(self, slider_m: np.ndarray) -> None:
-        self._place_sliders(mujoco_model.slider_positions_m(self.params, slider_m))
+        self._place_sliders(slider_positions_m(self.params, slider_m))
 
     def _place_sliders(self, pos: np.ndarray) -> None:
         """Slider sites (and their masses) at body-frame positions pos (2, 3)."""
@@ -568,10 +575,41 @@ class MujocoRig:
     @property
     def leg_tensions_n(self) -> np.ndarray:
         """Leg tensions [A, B, C, D] in N now (0 = slack), from the tendons' stretch."""
-        rest = self.params.leg_rest_length_m + self.params.half_diagonal_m
-        stretch = self.data.ten_length[self._legs] - rest
+        return self._tensions_n(self.data)
+
+    def _tensions_n(self, data: mujoco.MjData) -> np.ndarray:
+        stretch = data.ten_length[self._legs] - self._leg_rest_m
         tension: np.ndarray = self.params.leg_stiffness_n_per_m * np.maximum(stretch, 0.0)
         return tension
+
+    def scene(self) -> RigScene:
+        """Where the parts are now: MuJoCo's kinematics of the current joint positions.
+
+        Computed on a scratch MjData, so the stepping data (and what the next step does) is
+        not touched; the stepping data's own kinematics are those of the step's start.
+        """
+        m, d, p = self.model, self._scene_data, self.params
+        d.qpos[:] = self.data.qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        w, x, y, z = d.xquat[self._table]
+        return RigScene(
+            origin_m=d.xpos[self._table],
+            orientation_xyzw=np.array([x, y, z, w]),
+            rotation=d.xmat[self._table].reshape(3, 3),
+            hook_m=d.site_xpos[self._hook_site],
+            trolley_m=d.xpos[self._rope],  # the rope's hinges
+            corners_m=d.site_xpos[self._corner_sites],
+            leg_tensions_n=self._tensions_n(d),
+            sliders_m=d.site_xpos[self._slider_sites],
+            cog_m=d.subtree_com[self._table],
+            weights_m=d.xpos[self._weight_bodies].reshape(-1, 3),
+            half_size_m=np.array([p.half_length_m, p.half_width_m]),
+            payload_cog_body_m=np.array(self.cog_offset_m),
+            true_tilt_rad=self._tilt_of_qpos(d.qpos),
+            load_weight_n=total_mass_kg(p) * p.gravity_m_s2,
+        )
 
     @property
     def added_weights(self) -> tuple[Weight, ...]:

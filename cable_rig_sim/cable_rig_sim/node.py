@@ -1,7 +1,7 @@
 """ROS 2 adapter of the rig physics: node ``cable_rig_sim`` (entry script ``cable-rig-sim``).
 
-Publishes rig/imu, rig/true_inclination, rig/joint_states, /diagnostics and, with
-``publish_clock``, /clock; subscribes rig/position_commands; offers rig/reset (names
+Publishes rig/imu, rig/true_inclination, rig/joint_states, /diagnostics, the 3-D scene
+(rig/scene, rig/transform, at ``scene_rate_hz``) and, with ``publish_clock``, /clock; subscribes rig/position_commands; offers rig/reset (names
 relative to the node's namespace, see ``leveling_common.interface``). All behaviour is in
 ``cable_rig_sim.physics``; this module only converts messages and parameters.
 
@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import TransformStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterException
@@ -43,12 +43,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from cable_rig_sim import ros_params
 from cable_rig_sim.engines import DIFFERENCES, make_rig
 from cable_rig_sim.pacing import PaceMeter
 from cable_rig_sim.params import RigParams, StaticsError
 from cable_rig_sim.ros_params import PAYLOAD_FIELDS, RIG_NAMES, RIG_SPECS, RigNodeConfig
+from cable_rig_sim.scene_markers import body_transform, scene_markers
 from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import NodeSpec
@@ -91,6 +93,7 @@ class CableRigSimNode(Node):
         self._owner = CommandOwnership(self.config.command_owner_timeout_s)
         self._last_event = (_OK, "running")
         self._next_diag_s = 0.0
+        self._next_scene_s = 0.0
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.RIG_STATUS)
 
         self._imu_pub = self.create_publisher(Imu, wire.IMU, wire.STREAM_DEPTH)
@@ -99,6 +102,14 @@ class CableRigSimNode(Node):
         )
         self._joint_pub = self.create_publisher(JointState, wire.JOINT_STATES, wire.STREAM_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
+        self._scene_pubs = (
+            (
+                self.create_publisher(MarkerArray, wire.SCENE, 10),
+                self.create_publisher(TransformStamped, wire.BODY_TRANSFORM, 10),
+            )
+            if self.config.scene_rate_hz > 0.0
+            else None
+        )
         self._clock_pub = (
             self.create_publisher(Clock, wire.CLOCK, wire.STREAM_DEPTH)
             if self.config.publish_clock
@@ -151,6 +162,9 @@ class CableRigSimNode(Node):
             if self._clock_pub is not None:
                 self._clock_pub.publish(Clock(clock=now))
             self._publish_state(now)
+            if self._scene_pubs is not None and t_s >= self._next_scene_s - 1e-9:
+                self._next_scene_s = t_s + 1.0 / self.config.scene_rate_hz
+                self._publish_scene(now)
             if t_s >= self._next_diag_s - 1e-9:
                 self._next_diag_s = t_s + float(self.get_parameter("diagnostics_period_s").value)
                 self._publish_diagnostics()
@@ -193,6 +207,13 @@ class CableRigSimNode(Node):
         joints.position = rig.unit_pos_m.tolist()
         joints.velocity = rig.unit_vel_m_s.tolist()
         self._joint_pub.publish(joints)
+
+    def _publish_scene(self, stamp: Time) -> None:
+        assert self._scene_pubs is not None
+        scene = self._rig.scene()
+        markers, transform = self._scene_pubs
+        markers.publish(scene_markers(scene, stamp))
+        transform.publish(body_transform(scene, stamp, self.config.frame_id))
 
     def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
         with self._lock:

@@ -190,6 +190,12 @@ def corners_m(p: RigParams) -> np.ndarray:
     return np.array([[a, b, 0.0], [-a, b, 0.0], [-a, -b, 0.0], [a, -b, 0.0]])
 
 
+def slider_positions_m(p: RigParams, slider_m: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Body-frame slider positions (2, 3): a slider moves opposite to the leg it shortens."""
+    pos: np.ndarray = -np.asarray(slider_m, float)[:, None] * np.stack(diagonals(p))
+    return pos
+
+
 def diagonals(p: RigParams) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors e1 (C->A, diagonal of unit x) and e2 (D->B, diagonal of unit y)."""
     a, b, d = p.half_length_m, p.half_width_m, p.half_diagonal_m

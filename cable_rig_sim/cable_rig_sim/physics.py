@@ -18,8 +18,17 @@ import numpy as np
 from cable_rig_sim.actuators import check_targets
 from cable_rig_sim.batch import RigBatch
 from cable_rig_sim.dynamics import BodyModel
-from cable_rig_sim.params import KEEP, Keep, RigParams, Weight, payload_params
-from cable_rig_sim.statics import solve_statics
+from cable_rig_sim.params import (
+    KEEP,
+    Keep,
+    RigParams,
+    Weight,
+    corners_m,
+    payload_params,
+    slider_positions_m,
+)
+from cable_rig_sim.scene import RigScene
+from cable_rig_sim.statics import combined_cog_m, solve_statics
 
 __all__ = ["CableRig", "RigParams"]
 
@@ -234,3 +243,35 @@ class CableRig:
     def added_weights(self) -> tuple[Weight, ...]:
         """Added weights currently carried (mass_kg, x_m, y_m, z_m)."""
         return self.params.added_weights
+
+    def scene(self) -> RigScene:
+        """Where the parts are now (world frame: trolley at the origin, z up).
+
+        The body turns by the dynamics' rotation about the hook, which sits where the
+        tracked statics put it in the body frame and where the dynamics put it in the world
+        (the inextensible rope fixes its height).
+        """
+        p, batch = self.params, self._batch
+        rotation = self.rotation_matrix
+        hook_xy = batch.hook_state()[0][0]
+        hook = np.array([*hook_xy, -math.sqrt(p.rope_length_m**2 - hook_xy @ hook_xy)])
+        origin = hook - rotation @ batch.rest_hook_m[0]
+        slider = self.slider_pos_m
+        weights = np.array([w[1:] for w in p.added_weights], float).reshape(-1, 3)
+        cog = combined_cog_m(p, self.cog_offset_m, slider)[0]
+        return RigScene(
+            origin_m=origin,
+            orientation_xyzw=self.orientation_xyzw,
+            rotation=rotation,
+            hook_m=hook,
+            trolley_m=np.zeros(3),
+            corners_m=origin + corners_m(p) @ rotation.T,
+            leg_tensions_n=self.leg_tensions_n,
+            sliders_m=origin + slider_positions_m(p, slider) @ rotation.T,
+            cog_m=origin + rotation @ cog,
+            weights_m=origin + weights @ rotation.T,
+            half_size_m=np.array([p.half_length_m, p.half_width_m]),
+            payload_cog_body_m=np.array(self.cog_offset_m),
+            true_tilt_rad=self.true_tilt_rad,
+            load_weight_n=float(batch.bridle.weight_n[0]),
+        )

@@ -57,6 +57,14 @@ class RigNodeConfig:
         metadata=param("random seed of the rig (gusts)" + _AT_RESET, (0, 2**31 - 1)),
     )
     frame_id: str = field(default="payload", metadata=param("frame of rig/imu"))
+    scene_rate_hz: float = field(
+        default=10.0,
+        metadata=param(
+            "rate of rig/scene and rig/transform, Hz (simulated time; 0: not published)",
+            (0.0, 100.0),
+            read_only=True,
+        ),
+    )
     diagnostics_period_s: float = field(
         default=1.0,
         metadata=param("period of /diagnostics reports, simulated s", (0.01, 60.0)),

@@ -28,6 +28,9 @@ JOINT_STATES = "rig/joint_states"
 POSITION_COMMANDS = "rig/position_commands"
 INCLINATION = "rig/inclination"
 OUTPUT = "leveling/output"
+# The rig drawn in 3-D (visualization_msgs/MarkerArray, world frame) and world -> body frame.
+SCENE = "rig/scene"
+BODY_TRANSFORM = "rig/transform"
 # Services: the rig's reset is named for the rig, not for the node that simulates it (a real
 # rig's driver offers the same name); enabling is the controller node's own.
 RESET = "rig/reset"

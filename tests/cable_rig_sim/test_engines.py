@@ -16,7 +16,12 @@ from tests.cable_rig_sim import crossval
 
 PACKAGE = Path(__file__).resolve().parents[2] / "cable_rig_sim" / "cable_rig_sim"
 # What the MuJoCo engine may share with the native one: parameters and the units' loop.
-SHARED = {"cable_rig_sim.params", "cable_rig_sim.actuators", "cable_rig_sim.mujoco_model"}
+SHARED = {
+    "cable_rig_sim.params",
+    "cable_rig_sim.actuators",
+    "cable_rig_sim.mujoco_model",
+    "cable_rig_sim.scene",  # a data class, no physics
+}
 
 
 @pytest.fixture(scope="module")

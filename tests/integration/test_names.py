@@ -20,6 +20,8 @@ DEFAULT_TOPICS = {
     "/rig/joint_states": "sensor_msgs/msg/JointState",
     "/rig/position_commands": "std_msgs/msg/Float64MultiArray",
     "/rig/true_inclination": "geometry_msgs/msg/Vector3Stamped",
+    "/rig/scene": "visualization_msgs/msg/MarkerArray",  # added with the 3-D scene
+    "/rig/transform": "geometry_msgs/msg/TransformStamped",
     "/leveling/output": "std_msgs/msg/Float64MultiArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/clock": "rosgraph_msgs/msg/Clock",
