@@ -19,6 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/leveling_bringup"]),
         ("share/leveling_bringup", ["package.xml"]),
         ("share/leveling_bringup/launch", glob("launch/*")),
+        ("share/leveling_bringup/config", glob("config/*")),
     ],
     zip_safe=False,
 )

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class RigScene:
         slack: np.ndarray = self.leg_tensions_n <= 0.0
         return slack
 
-    def to_world(self, body_m: np.ndarray) -> np.ndarray:
+    def to_world(self, body_m: ArrayLike) -> np.ndarray:
         """Body-frame points (..., 3) in the world frame."""
         world: np.ndarray = self.origin_m + np.asarray(body_m, float) @ self.rotation.T
         return world

@@ -30,16 +30,16 @@ WOOD = (0.75, 0.65, 0.5, 1.0)
 PAYLOAD = (0.4, 0.5, 0.6, 0.5)
 STEEL = (0.5, 0.5, 0.5, 1.0)
 SLACK = (1.0, 0.0, 0.0, 1.0)  # a slack leg: red and thin
-LOW, HIGH = np.array([0.3, 0.6, 1.0]), np.array([1.0, 0.55, 0.0])  # taut: blue -> orange
+LOW, HIGH = np.array([0.2, 0.8, 0.2]), np.array([0.1, 0.2, 1.0])  # taut: green -> blue
 SLIDER = (0.2, 0.4, 0.9, 1.0)
 SENSOR = (0.95, 0.6, 0.1, 1.0)
-NORMAL = (0.1, 0.3, 1.0, 1.0)
-VERTICAL = (0.1, 0.8, 0.2, 1.0)
+NORMAL = (0.8, 0.1, 0.8, 1.0)  # magenta: the table's normal
+VERTICAL = (0.1, 0.1, 0.1, 1.0)  # black: true vertical
 COG = (1.0, 0.85, 0.0, 1.0)
 
 
 def leg_colour(tension_n: float, load_weight_n: float) -> tuple[float, float, float, float]:
-    """Red when slack; else from blue (no load) to orange (half the load on one leg)."""
+    """Red when slack; else from green (no load) to blue (half the load on one leg)."""
     if tension_n <= 0.0:
         return SLACK
     share = min(1.0, tension_n / (0.5 * load_weight_n))

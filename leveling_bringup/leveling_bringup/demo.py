@@ -105,6 +105,7 @@ class Series:
     units: list[tuple[float, float, float]] = field(default_factory=list)
     commands: list[tuple[float, float, float]] = field(default_factory=list)
     output: list[tuple[float, float, float]] = field(default_factory=list)
+    scenes: list[tuple[float, Any]] = field(default_factory=list)  # rig/scene, 1 per SCENE_KEEP_S
     state: str = "-"
     controller_values: dict[str, str] = field(default_factory=dict)
 
@@ -162,6 +163,7 @@ def _observer(context: Any, rig: Rig) -> Any:
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+    from visualization_msgs.msg import MarkerArray
 
     series = rig.series
     fqn = rig.controller_fqn()
@@ -182,6 +184,12 @@ def _observer(context: Any, rig: Rig) -> Any:
     def on_command(m: Float64MultiArray) -> None:
         if len(m.data) == 2:
             series.commands.append((series.now_s, 1e3 * m.data[0], 1e3 * m.data[1]))
+
+    def on_scene(m: MarkerArray) -> None:
+        if m.markers:
+            t_s = stamp(m.markers[0])
+            if not series.scenes or t_s >= series.scenes[-1][0] + SCENE_KEEP_S:
+                series.scenes.append((t_s, m))
 
     def on_output(m: Float64MultiArray) -> None:
         if len(m.data) == 6:
@@ -206,6 +214,7 @@ def _observer(context: Any, rig: Rig) -> Any:
     sub(Float64MultiArray, "rig/position_commands", on_command, 100)
     sub(Float64MultiArray, "leveling/output", on_output, 100)
     sub(DiagnosticArray, "/diagnostics", on_diagnostics, 100)
+    sub(MarkerArray, "rig/scene", on_scene, 10)
     return node
 
 
@@ -579,7 +588,29 @@ def _report(args: argparse.Namespace, rig: Rig, stamp: str) -> int:
     print(f"{p}plot: {png}" + (f"  bag: {bag} ({sum(w.counts.values())} msgs)" if w else ""))
     if all(math.isfinite(v) for v in units):
         print(f"{p}{picture(args, rig.tilt_deg, units, png.with_name(png.stem + '_rig.png'))}")
+    print(f"{p}{scene_snapshot(series, t0_s, settle, png.with_name(png.stem + '_scene.png'))}")
     return 0 if settle <= DEADLINE_S else 1
+
+
+SCENE_KEEP_S = 1.0  # simulated s between the rig/scene messages the observer keeps
+
+
+def scene_snapshot(series: Series, t0_s: float, settle_s: float, path: Path) -> str:
+    """rig/scene at the start and once levelled (or at the end), drawn side by side from the
+    MarkerArray messages themselves; one line saying where, or why not."""
+    from leveling_bringup.scene_picture import write_snapshot
+
+    if not series.scenes:
+        return "scene: none (no rig/scene received; scene_rate_hz 0?)"
+    start = series.scenes[0]
+    levelled = [s for s in series.scenes if math.isfinite(settle_s) and s[0] >= t0_s + settle_s]
+    end, caption = (levelled[0], "levelled") if levelled else (series.scenes[-1], "at the end")
+    views = [
+        (f"start, t = {start[0] - t0_s:.1f} s", start[1]),
+        (f"{caption}, t = {end[0] - t0_s:.1f} s", end[1]),
+    ]
+    write_snapshot(path, views, "rig/scene, world frame (the hoist rope cut 0.5 m above the hook)")
+    return f"scene: {path}"
 
 
 PICTURE_TIMEOUT_S = 120.0

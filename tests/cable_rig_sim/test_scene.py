@@ -76,18 +76,19 @@ def test_at_rest_the_load_hangs_straight_below_the_trolley(engine: str) -> None:
 def test_native_legs_are_stretched_by_their_tension_and_slack_where_the_statics_say() -> None:
     """Native engine: a taut leg's drawn length is its unstretched length plus T/k; with the
     crossval's slack case the slack legs are those the statics find slack, and no longer."""
-    for params, units in ((START, np.array([0.03, -0.02])), (SLACK_CASE, SLACK_UNITS_M)):
-        rig = _moved("native", params, units, 8.0)
+    for rig_params, units in ((START, np.array([0.03, -0.02])), (SLACK_CASE, SLACK_UNITS_M)):
+        rig = _moved("native", rig_params, units, 8.0)
         s = rig.scene()
         u = rig.slider_pos_m
-        l0 = params.leg_rest_length_m
+        l0 = rig_params.leg_rest_length_m
         unstretched = np.array([l0 - u[0], l0 - u[1], l0 + u[0], l0 + u[1]])
         drawn = np.linalg.norm(s.corners_m - s.hook_m, axis=1)
         tension = rig.rest_pose_at(u)[1]
         np.testing.assert_array_equal(s.slack, tension <= 0.0)
         taut = ~s.slack
         stretch = (drawn - unstretched)[taut]
-        np.testing.assert_allclose(stretch, tension[taut] / params.leg_stiffness_n_per_m, atol=1e-6)
+        k = rig_params.leg_stiffness_n_per_m
+        np.testing.assert_allclose(stretch, tension[taut] / k, atol=1e-6)
         assert np.all(drawn[s.slack] <= unstretched[s.slack] + 1e-9)
     assert s.slack.any()  # the slack case has a slack leg
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import random
 import signal
 import subprocess
@@ -36,7 +37,9 @@ def test_demo_levels_records_plots_and_stops_every_process(tmp_path: Path) -> No
     report = next(line for line in out.splitlines() if line.startswith("settling time"))
     settle = float(report.split("true ")[1].split(" s")[0])
     assert settle < 10.0
-    plots = [p for p in tmp_path.glob("leveling_*") if not p.name.endswith("_rig.png")]
+    plots = [
+        p for p in tmp_path.glob("leveling_*") if not p.name.endswith(("_rig.png", "_scene.png"))
+    ]
     assert [p.suffix for p in plots] == [".png"] and plots[0].stat().st_size > 10_000
     # Beside the plot, the rendered rig; or, with no GL context, one line that says so.
     line = next(line for line in out.splitlines() if line.startswith("picture: "))
@@ -45,6 +48,9 @@ def test_demo_levels_records_plots_and_stops_every_process(tmp_path: Path) -> No
     else:
         rig_png = plots[0].with_name(plots[0].stem + "_rig.png")
         assert line == f"picture: {rig_png}" and rig_png.stat().st_size > 10_000
+    # The 3-D snapshot, drawn from rig/scene, beside the plot.
+    scene_png = plots[0].with_name(plots[0].stem + "_scene.png")
+    assert f"scene: {scene_png}" in out and scene_png.stat().st_size > 10_000
     bags = list((tmp_path / "bags").glob("demo_*/metadata.yaml"))
     assert len(bags) == 1
     assert "Traceback" not in out
@@ -53,12 +59,31 @@ def test_demo_levels_records_plots_and_stops_every_process(tmp_path: Path) -> No
 
     with AnyReader([bags[0].parent]) as reader:
         counts: dict[str, int] = {}
+        scenes, transforms = [], []
         for connection, _, raw in reader.messages():
-            reader.deserialize(raw, connection.msgtype)
+            msg = reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == "/rig/scene":
+                scenes.append(msg)
+            elif connection.topic == "/rig/transform":
+                transforms.append(msg)
     expected = {"/rig/imu", "/rig/inclination", "/rig/true_inclination", "/rig/joint_states",
-                "/rig/position_commands", "/leveling/output", "/diagnostics", "/clock"}  # fmt: skip
+                "/rig/position_commands", "/leveling/output", "/diagnostics", "/clock",
+                "/rig/scene", "/rig/transform"}  # fmt: skip
     assert expected <= set(counts) and min(counts[t] for t in expected) > 0, counts
+    # The scene decodes in the independent reader: every marker in "world", four legs, and
+    # the table's normal leaning by the start tilt first and upright at the end.
+    assert {m.header.frame_id for s in scenes for m in s.markers} == {"world"}
+    assert {(t.header.frame_id, t.child_frame_id) for t in transforms} == {("world", "payload")}
+
+    def lean_deg(scene: Any) -> float:
+        arrow = next(m for m in scene.markers if m.ns == "normal")
+        a, b = ([p.x, p.y, p.z] for p in arrow.points)
+        d = [q - p for p, q in zip(a, b, strict=True)]
+        return math.degrees(math.acos(d[2] / math.hypot(*d)))
+
+    assert all(sum(m.ns == "legs" for m in s.markers) == 4 for s in scenes)
+    assert lean_deg(scenes[0]) > 5.0 and lean_deg(scenes[-1]) < 0.3
 
 
 @pytest.mark.slow
