@@ -314,10 +314,17 @@ class RigBatch:
         return self._hook
 
     # ----------------------------------------------------------------- payload change
+    @property
+    def hook_xy_m(self) -> np.ndarray:
+        """Horizontal hook positions (N, 2) in the world, from the body state."""
+        ell = self.model.hook_above_cog_m[:, None]
+        hook: np.ndarray = self.x[:, 0:2] - ell * ((self.x[:, 2:4] - self.w) @ _Q.T)
+        return hook
+
     def hook_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Horizontal hook positions (N, 2) and velocities from the body state."""
         ell = self.model.hook_above_cog_m[:, None]
-        hook = self.x[:, 0:2] - ell * ((self.x[:, 2:4] - self.w) @ _Q.T)
+        hook = self.hook_xy_m
         w_rate = self.rest_rotation_rate()
         rate = self.x[:, 4:6] - ell * ((self.x[:, 6:8] - w_rate) @ _Q.T)
         return hook, rate

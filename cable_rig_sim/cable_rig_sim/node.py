@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TransformStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -66,6 +67,11 @@ _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatu
 # What building a rig can raise for parameters that pass RigParams: no CoG gives the
 # initial tilt, the statics do not converge, or the statics table does not fit in memory.
 _BUILD_ERRORS = (ValueError, StaticsError, MemoryError)
+
+
+# The scene's publishers take no QoS event handlers: each would be one more entity in the
+# wait set the executor rebuilds on every step, for a warning about a viewer's QoS.
+_NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def stamp_from_seconds(t_s: float) -> Time:
@@ -104,8 +110,10 @@ class CableRigSimNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
         self._scene_pubs = (
             (
-                self.create_publisher(MarkerArray, wire.SCENE, 10),
-                self.create_publisher(TransformStamped, wire.BODY_TRANSFORM, 10),
+                self.create_publisher(MarkerArray, wire.SCENE, 10, event_callbacks=_NO_EVENTS),
+                self.create_publisher(
+                    TransformStamped, wire.BODY_TRANSFORM, 10, event_callbacks=_NO_EVENTS
+                ),
             )
             if self.config.scene_rate_hz > 0.0
             else None

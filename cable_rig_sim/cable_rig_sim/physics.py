@@ -249,11 +249,12 @@ class CableRig:
 
         The body turns by the dynamics' rotation about the hook, which sits where the
         tracked statics put it in the body frame and where the dynamics put it in the world
-        (the inextensible rope fixes its height).
+        (the inextensible rope fixes its height); the legs' tensions are the tracked
+        statics' (those of `leg_tensions_n`, without solving again).
         """
         p, batch = self.params, self._batch
         rotation = self.rotation_matrix
-        hook_xy = batch.hook_state()[0][0]
+        hook_xy = batch.hook_xy_m[0]
         hook = np.array([*hook_xy, -math.sqrt(p.rope_length_m**2 - hook_xy @ hook_xy)])
         origin = hook - rotation @ batch.rest_hook_m[0]
         slider = self.slider_pos_m
@@ -266,7 +267,7 @@ class CableRig:
             hook_m=hook,
             trolley_m=np.zeros(3),
             corners_m=origin + corners_m(p) @ rotation.T,
-            leg_tensions_n=self.leg_tensions_n,
+            leg_tensions_n=batch.bridle.tensions_n(batch.rest_hook_m, batch.slider)[0],
             sliders_m=origin + slider_positions_m(p, slider) @ rotation.T,
             cog_m=origin + rotation @ cog,
             weights_m=origin + weights @ rotation.T,

@@ -107,6 +107,14 @@ class Bridle:
         lengths: np.ndarray = self.rest_length_m[:, None] + u @ _LEG_SIGNS
         return lengths
 
+    def tensions_n(self, h: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Leg tensions (N, 4) with the hook at h (N, 3) and the units at u (N, 2)."""
+        r = np.linalg.norm(h[:, None, :] - self.corners_m, axis=2)
+        tension: np.ndarray = self.stiffness_n_per_m[:, None] * np.maximum(
+            r - self.lengths_m(u), 0.0
+        )
+        return tension
+
     def cog_m(self, u: np.ndarray) -> np.ndarray:
         """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
         if not self.slider_share.any():  # massless sliders: G does not move

@@ -1,10 +1,15 @@
-"""Benchmark of the rig node: does a payload change at run time silence rig/imu?
+"""Benchmark of the rig node: does a payload change at run time silence rig/imu? And what
+does its 3-D scene cost?
 
 Run: ``.venv/bin/python -m tests.benchmarks.bench_rig_node``. Starts ``cable-rig-sim`` as a
 process (wall timer, 100 Hz), sets ``cog_offset_m`` three times through the parameter
 service and prints the longest gap between two rig/imu messages around each change, as a
 ratio to the longest gap of the same run without a change. For scale, the same run times
 what a rebuild on the stepping path would cost: ``CableRig.set_payload`` in this process.
+
+``scene_cost``: the node's CPU share at real time with rig/scene and rig/transform at 10 Hz
+(one subscriber to each, as a recorder or Foxglove) against ``scene_rate_hz:=0``, runs
+alternating, on each engine.
 """
 
 from __future__ import annotations
@@ -27,7 +32,73 @@ def max_gap_s(stamps: list[float]) -> float:
     return max(b - a for a, b in itertools.pairwise(stamps))
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return sum(int(f) for f in fields[11:13]) / os.sysconf("SC_CLK_TCK")
+
+
+def _rig_cpu_share(engine: str, scene_rate_hz: float, seconds: float = 8.0) -> float:
+    """CPU share of one cable-rig-sim process at real time, measured after a warm-up."""
+    import rclpy
+    from geometry_msgs.msg import TransformStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from visualization_msgs.msg import MarkerArray
+
+    exe = Path(sys.executable).parent / "cable-rig-sim"
+    args = ["-p", f"engine:={engine}", "-p", f"scene_rate_hz:={scene_rate_hz}"]
+    proc = subprocess.Popen(
+        [str(exe), "--ros-args", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    rclpy.init()
+    node = rclpy.create_node("bench_scene")
+    scenes: list[float] = []
+    node.create_subscription(MarkerArray, "/rig/scene", lambda _m: scenes.append(1.0), 10)
+    node.create_subscription(TransformStamped, "/rig/transform", lambda _m: None, 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        warm = time.monotonic() + 6.0  # start-up (MuJoCo's statics) and discovery
+        while time.monotonic() < warm:
+            executor.spin_once(timeout_sec=0.05)
+        cpu0, wall0, seen0 = _cpu_s(proc.pid), time.monotonic(), len(scenes)
+        while time.monotonic() - wall0 < seconds:
+            executor.spin_once(timeout_sec=0.05)
+        share = (_cpu_s(proc.pid) - cpu0) / (time.monotonic() - wall0)
+        if scene_rate_hz > 0 and len(scenes) - seen0 < 0.5 * scene_rate_hz * seconds:
+            print(f"  (only {len(scenes) - seen0} scenes received in {seconds:g} s)")
+        return share
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def scene_cost(repeats: int = 3) -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(random.choice(ISOLATED_DOMAIN_IDS))
+    for engine in ("native", "mujoco"):
+        shares: dict[float, list[float]] = {0.0: [], 10.0: []}
+        for _ in range(repeats):
+            for rate in shares:
+                shares[rate].append(_rig_cpu_share(engine, rate))
+        off, on = (sum(v) / len(v) for v in shares.values())
+        print(
+            f"rig node CPU at real time, {engine} engine: scene off {100 * off:.1f} %, "
+            f"scene at 10 Hz {100 * on:.1f} % of one core = {on / off:.2f} x "
+            f"(means of {repeats} alternating runs; off "
+            f"{', '.join(f'{100 * v:.1f}' for v in shares[0.0])} %, on "
+            f"{', '.join(f'{100 * v:.1f}' for v in shares[10.0])} %)"
+        )
+
+
 def main() -> None:
+    payload_change_gaps()
+    scene_cost()
+
+
+def payload_change_gaps() -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(random.choice(ISOLATED_DOMAIN_IDS))
     import rclpy

@@ -61,7 +61,9 @@ def test_the_scene_is_the_rigid_body_the_engine_moves(engine: str) -> None:
     np.testing.assert_allclose(
         (s.weights_m - s.origin_m) @ s.rotation, [[0.3, -0.1, -0.05]], atol=1e-9
     )
-    np.testing.assert_allclose(s.leg_tensions_n, rig.leg_tensions_n)
+    # Native: the tracked statics the dynamics runs on (one Newton step per substep), within
+    # 1e-5 of a full solve while the units move; MuJoCo: its tendons' stretch, both ways.
+    np.testing.assert_allclose(s.leg_tensions_n, rig.leg_tensions_n, rtol=1e-5)
     np.testing.assert_allclose(s.true_tilt_rad, rig.true_tilt_rad)
 
 
