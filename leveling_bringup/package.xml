@@ -20,6 +20,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- rig_picture renders with mujoco (PyPI, pinned in requirements.txt): no rosdep key. -->
+  <!-- leveling-view serves Foxglove with foxglove (the foxglove-sdk wheel, PyPI, pinned in
+       requirements.txt): no rosdep key. -->
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -25,6 +25,8 @@
   <arg name="clock" default="/clock" description="clock topic of this set (e.g. clock: one clock per namespace)"/>
   <arg name="record" default="false" description="record the set's topics to a bag"/>
   <arg name="bag_path" default="bags/leveling" description="bag directory written when record is true"/>
+  <arg name="view" default="false" description="serve the set live to Foxglove (leveling-view, a WebSocket server)"/>
+  <arg name="view_port" default="8765" description="TCP port of the live view on 127.0.0.1"/>
 
   <!-- What a recorder of this set keeps: its own topics, its clock and /diagnostics. -->
   <let name="record_regex" value="^$(var namespace)/(rig|leveling|clock)(/|$)|^/diagnostics$|^/clock$"/>
@@ -53,6 +55,10 @@
       <param name="enabled" value="$(var enabled)" type="bool"/>
       <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
       <remap from="/clock" to="$(var clock)"/>
+    </node>
+
+    <node pkg="leveling_bringup" exec="leveling_view" name="leveling_view" output="screen" if="$(var view)">
+      <param name="port" value="$(var view_port)" type="int"/>
     </node>
 
     <node pkg="leveling_bag" exec="bag_record" name="bag_recorder" output="screen" if="$(var record)"

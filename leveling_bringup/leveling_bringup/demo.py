@@ -53,7 +53,9 @@ ROLES = {
     "angle_sensor_sim": "sensor",
     "leveling_controller": "controller",
     "bag_recorder": "recorder",
+    "leveling_view": "view",
 }
+VIEW_PORT = 8765  # of the first rig's live view; the next rig's is one more
 # Names every node has outside its namespace, by ROS convention.
 GLOBAL_TOPICS = frozenset({"/diagnostics", "/rosout", "/parameter_events"})
 
@@ -309,6 +311,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output-dir", type=Path, default=Path("out/demo"), help="PNG and logs")
     p.add_argument("--bag-dir", type=Path, default=Path("bags"), help="where the bags go")
     p.add_argument("--no-bag", action="store_true", help="do not record bags")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help=f"serve each rig live to Foxglove (leveling-view on ws://127.0.0.1:{VIEW_PORT}, +1 per rig)",
+    )
     return p
 
 
@@ -332,6 +339,8 @@ def launch_arguments(
         "use_sim_time": "true",
         "clock": "clock" if namespace else "/clock",  # one simulated clock per rig
         "record": "false",  # the supervisor records in-process (below)
+        "view": "true" if args.view else "false",
+        "view_port": str(VIEW_PORT + (ord(namespace[-1]) - ord("A") if namespace else 0)),
     }
     extra = {}
     for item in args.launch_arg:
@@ -399,6 +408,12 @@ def main(argv: list[str] | None = None) -> int:
                     who = f"{rig.prefix()}{child.name}"
                     print(f"demo: cannot start {who}: {error}", file=sys.stderr)
                     return 1
+            if args.view:
+                port = launch_arguments(args, rig.namespace, rig.tilt_deg)["view_port"]
+                print(
+                    f"demo: {rig.prefix()}live in Foxglove: open ws://127.0.0.1:{port} (layout: "
+                    "leveling_bringup/config/foxglove_layout.json)"
+                )
         return _supervise(args, rigs, stop, stamp)
     finally:
         for rig in rigs:  # each set in reverse launch order: the rig, the clock, stops last

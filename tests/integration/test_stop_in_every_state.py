@@ -100,6 +100,8 @@ def command(run: Run, folder: Path) -> list[str]:
     if run.exe == "bag-record":
         bag = folder / f"bag-{run.state.replace(' ', '_')}-{run.signum}-{run.repetition}"
         return [str(BIN / run.exe), "-a", "-o", str(bag), "--no-progress"]
+    if run.exe == "leveling-view":  # any free port: runs in parallel
+        return [str(BIN / run.exe), "--ros-args", "-p", "port:=0"]
     return [str(BIN / run.exe), *([] if run.state == "wall time" else SIM_TIME)]
 
 
@@ -148,6 +150,8 @@ def stop_once(run: Run, domain_id: int, folder: Path) -> Outcome:
 @pytest.mark.parametrize("state", ["no clock", "clock stops", "wall time"])
 def test_every_executable_stops_on_any_signal(state: str, tmp_path: Path) -> None:
     exes = (*NODES, "bag-record") if state != "no clock" else NODES  # the recorder has no clock
+    if state == "wall time":
+        exes += ("leveling-view",)  # no clock at all
     runs = [Run(e, s, state, r) for e in exes for s in SIGNALS for r in range(REPETITIONS)]
     domains: queue.Queue[int] = queue.Queue()
     for domain_id in ISOLATED_DOMAIN_IDS:

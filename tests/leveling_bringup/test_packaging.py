@@ -24,9 +24,10 @@ from tests.test_import_direction import NOT_ON_A_ROBOT, imported_modules
 REPO = Path(__file__).resolve().parents[2]
 # Third-party modules by the rosdep key that installs them.
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
-               "matplotlib": "python3-matplotlib", "mcap_ros2": "mcap-ros2-support"}  # fmt: skip
+               "matplotlib": "python3-matplotlib", "mpl_toolkits": "python3-matplotlib",
+               "mcap_ros2": "mcap-ros2-support"}  # fmt: skip
 # Imported modules that have no rosdep key: package.xml names them in a comment.
-NO_ROSDEP_KEY = ("zstandard", "lz4", "mcap", "dask", "distributed", "mujoco")
+NO_ROSDEP_KEY = ("zstandard", "lz4", "mcap", "dask", "distributed", "mujoco", "foxglove")
 
 
 def manifest(package: str) -> ET.Element:
