@@ -65,7 +65,7 @@ def test_two_rigs_level_side_by_side_without_cross_talk(tmp_path: Path) -> None:
             topics = {c.topic for c in reader.connections}
         assert all(t.startswith(f"{ns}/") or t == "/diagnostics" for t in topics), topics
         assert {f"{ns}/rig/position_commands", f"{ns}/rig/true_inclination", f"{ns}/clock",
-                f"{ns}/leveling/output"} <= topics  # fmt: skip
+                f"{ns}/leveling/output", f"{ns}/rig/scene", f"{ns}/rig/transform"} <= topics  # fmt: skip
         # The rig in the bag is this rig: it started from its own tilt and ended level.
         (tx0, ty0), (tx1, ty1) = first_and_last(bag, f"{ns}/rig/true_inclination")
         assert abs(tx0 - start[0]) < 0.3 and abs(ty0 - start[1]) < 0.3, (ns, tx0, ty0)

@@ -24,7 +24,7 @@ ALL_EXECUTABLES = {
     "leveling_bag": {"bag_record", "bag_play", "bag_info", "bag_recover"},
     "leveling_training": {"t2fnn_train"},
     "leveling_evaluation": {"leveling_experiment", "leveling_replay"},
-    "leveling_bringup": {"leveling_demo"},
+    "leveling_bringup": {"leveling_demo", "leveling_view"},
 }
 
 
