@@ -31,7 +31,7 @@ from angle_sensor_sim.model import (
 )
 from leveling_common import interface as wire
 from leveling_common import params as ros
-from leveling_common.node_main import NodeSpec
+from leveling_common.node_main import NodeSpec, events_executor
 
 # The status name of a sensor started without a namespace.
 STATUS_NAME = wire.status_name(f"/{wire.SENSOR_NODE}", wire.SENSOR_STATUS)
@@ -188,4 +188,7 @@ class AngleSensorSimNode(Node):
 
 
 # Started by ``angle-sensor-sim`` (angle_sensor_sim.main): a bad parameter is one line, exit 2.
-NODE_SPEC = NodeSpec(AngleSensorSimNode, (TypeError, ValueError, ParameterException))
+# The events executor: a fraction of the CPU of rclpy's wait-set rebuild on every message.
+NODE_SPEC = NodeSpec(
+    AngleSensorSimNode, (TypeError, ValueError, ParameterException), events_executor
+)
