@@ -1,8 +1,9 @@
 """ROS 2 adapter of the rig physics: node ``cable_rig_sim`` (entry script ``cable-rig-sim``).
 
 Publishes rig/imu, rig/true_inclination, rig/joint_states, /diagnostics, the 3-D scene
-(rig/scene, rig/transform, at ``scene_rate_hz``) and, with ``publish_clock``, /clock; subscribes rig/position_commands; offers rig/reset (names
-relative to the node's namespace, see ``leveling_common.interface``). All behaviour is in
+(rig/scene, rig/transform, at ``scene_rate_hz``) and, with ``publish_clock``, /clock;
+subscribes rig/position_commands; offers rig/reset (names relative to the node's
+namespace, see ``leveling_common.interface``). All behaviour is in
 ``cable_rig_sim.physics``; this module only converts messages and parameters.
 
 ``advance(dt_s)`` is the one stepping method: the wall timer calls it at ``imu_rate_hz``
