@@ -257,22 +257,27 @@ class CableRig:
         hook_xy = batch.hook_xy_m[0]
         hook = np.array([*hook_xy, -math.sqrt(p.rope_length_m**2 - hook_xy @ hook_xy)])
         origin = hook - rotation @ batch.rest_hook_m[0]
+
+        def world(body_m: np.ndarray) -> np.ndarray:
+            placed: np.ndarray = origin + body_m @ rotation.T
+            return placed
+
         slider = self.slider_pos_m
         weights = np.array([w[1:] for w in p.added_weights], float).reshape(-1, 3)
-        cog = combined_cog_m(p, self.cog_offset_m, slider)[0]
+        bridle = batch.bridle
         return RigScene(
             origin_m=origin,
             orientation_xyzw=self.orientation_xyzw,
             rotation=rotation,
             hook_m=hook,
             trolley_m=np.zeros(3),
-            corners_m=origin + corners_m(p) @ rotation.T,
-            leg_tensions_n=batch.bridle.tensions_n(batch.rest_hook_m, batch.slider)[0],
-            sliders_m=origin + slider_positions_m(p, slider) @ rotation.T,
-            cog_m=origin + rotation @ cog,
-            weights_m=origin + weights @ rotation.T,
+            corners_m=world(corners_m(p)),
+            leg_tensions_n=bridle.tensions_n(batch.rest_hook_m, bridle.lengths_m(batch.slider))[0],
+            sliders_m=world(slider_positions_m(p, slider)),
+            cog_m=world(combined_cog_m(p, self.cog_offset_m, slider)[0]),
+            weights_m=world(weights),
             half_size_m=np.array([p.half_length_m, p.half_width_m]),
             payload_cog_body_m=np.array(self.cog_offset_m),
             true_tilt_rad=self.true_tilt_rad,
-            load_weight_n=float(batch.bridle.weight_n[0]),
+            load_weight_n=float(bridle.weight_n[0]),
         )

@@ -107,12 +107,10 @@ class Bridle:
         lengths: np.ndarray = self.rest_length_m[:, None] + u @ _LEG_SIGNS
         return lengths
 
-    def tensions_n(self, h: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Leg tensions (N, 4) with the hook at h (N, 3) and the units at u (N, 2)."""
+    def tensions_n(self, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Leg tensions (N, 4) with the hook at h (N, 3) and unstretched legs ``lengths``."""
         r = np.linalg.norm(h[:, None, :] - self.corners_m, axis=2)
-        tension: np.ndarray = self.stiffness_n_per_m[:, None] * np.maximum(
-            r - self.lengths_m(u), 0.0
-        )
+        tension: np.ndarray = self.stiffness_n_per_m[:, None] * np.maximum(r - lengths, 0.0)
         return tension
 
     def cog_m(self, u: np.ndarray) -> np.ndarray:
@@ -310,8 +308,7 @@ SETTLED_STEP_M = 1e-12
 
 
 def _pose(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> StaticPose:
-    r = np.linalg.norm(h[:, None, :] - b.corners_m, axis=2)
-    tension = b.stiffness_n_per_m[:, None] * np.maximum(r - lengths, 0.0)
+    tension = b.tensions_n(h, lengths)
     up = (h - g) / np.linalg.norm(h - g, axis=1)[:, None]
     tilt = np.stack(
         [np.arcsin(np.sum(up * b.e2, axis=1)), np.arcsin(np.sum(up * b.e1, axis=1))], axis=-1

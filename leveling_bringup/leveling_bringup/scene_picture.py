@@ -13,10 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from visualization_msgs.msg import Marker
 
-# visualization_msgs/Marker type and action constants (Marker.msg).
-ARROW, CUBE, SPHERE, LINE_STRIP, LINE_LIST, TEXT_VIEW_FACING = 0, 1, 2, 4, 5, 9
-DELETEALL = 3
 _PT_PER_M = 400.0  # line width and marker size on the page per metre of the scene
 _CUBE_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
 
@@ -57,21 +55,21 @@ def draw(ax: Any, markers: Any, rope_shown_m: float | None = None) -> str:
 
     texts, points = [], []
     for m in markers.markers:
-        if m.action == DELETEALL or (rope_shown_m is not None and m.ns == "trolley"):
+        if m.action == Marker.DELETEALL or (rope_shown_m is not None and m.ns == "trolley"):
             continue
         rgba = (m.color.r, m.color.g, m.color.b, m.color.a)
-        if m.type == CUBE:
+        if m.type == Marker.CUBE:
             c = cube_corners(m)
             faces = [[c[i] for i in face] for face in _CUBE_FACES]
             ax.add_collection3d(
                 Poly3DCollection(faces, facecolor=rgba, edgecolor=(0, 0, 0, 0.3), linewidth=0.3)
             )
             points.append(c)
-        elif m.type == SPHERE:
+        elif m.type == Marker.SPHERE:
             p = _xyz(m.pose.position)
             ax.scatter(*p, s=(_PT_PER_M * m.scale.x) ** 2 / 4, color=[rgba], depthshade=False)
             points.append(p[None])
-        elif m.type in (LINE_STRIP, LINE_LIST):
+        elif m.type in (Marker.LINE_STRIP, Marker.LINE_LIST):
             line = np.array([_xyz(p) for p in m.points])
             if rope_shown_m is not None and m.ns == "rope" and len(line) == 2:
                 top, hook = line
@@ -80,17 +78,17 @@ def draw(ax: Any, markers: Any, rope_shown_m: float | None = None) -> str:
                 )
             pairs = (
                 [line]
-                if m.type == LINE_STRIP
+                if m.type == Marker.LINE_STRIP
                 else [line[i : i + 2] for i in range(0, len(line), 2)]
             )
             for seg in pairs:
                 ax.plot(*seg.T, color=rgba, linewidth=max(0.5, _PT_PER_M * m.scale.x / 2))
             points.append(line)
-        elif m.type == ARROW and len(m.points) == 2:
+        elif m.type == Marker.ARROW and len(m.points) == 2:
             start, end = (_xyz(p) for p in m.points)
             ax.quiver(*start, *(end - start), color=rgba, linewidth=1.5, arrow_length_ratio=0.15)
             points.append(np.stack([start, end]))
-        elif m.type == TEXT_VIEW_FACING:
+        elif m.type == Marker.TEXT_VIEW_FACING:
             texts.append(m.text)
     if points:
         _equal_axes(ax, np.concatenate(points))

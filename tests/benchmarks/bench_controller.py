@@ -42,6 +42,7 @@ from leveling_evaluation.lockstep import (
     run_loop,
 )
 from t2fnn_core import paper_model
+from tests.benchmarks.processes import cpu_share_while_spinning, on_single_threaded_executor
 
 STARTS_DEG = [(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)]
 MASSES_KG = (20.0, 50.0, 80.0)
@@ -201,15 +202,15 @@ def policy_step_cost() -> None:
 # The controller as its executable starts it; with rclpy's single-threaded executor (the
 # executor it had before the events executor), the same-run baseline; and the floor.
 _EXECUTORS = {
-    "events executor": [],
-    "single-threaded executor (before)": [
-        "-c",
-        "import dataclasses, sys; import leveling_controller.node as n; "
-        "n.NODE_SPEC = dataclasses.replace(n.NODE_SPEC, make_executor=None); "
-        "from leveling_common.node_main import run_node; "
-        "run_node('leveling_controller', 'leveling_controller.node', sys.argv)",
+    "events executor": [str(Path(sys.executable).parent / "leveling-controller")],
+    "single-threaded executor (before)": on_single_threaded_executor(
+        "leveling_controller", "leveling_controller.node"
+    ),
+    "a do-nothing node on the events executor (the floor)": [
+        sys.executable,
+        "-m",
+        "tests.benchmarks.plain_node",
     ],
-    "a do-nothing node on the events executor (the floor)": ["-m", "tests.benchmarks.plain_node"],
 }
 
 
@@ -227,10 +228,15 @@ def between_processes(
 
     domain = random.choice(ISOLATED_DOMAIN_IDS)
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    exe = Path(sys.executable).parent / "leveling-controller"
-    start = [sys.executable, *_EXECUTORS[executor_name]] if _EXECUTORS[executor_name] else [exe]
     proc = subprocess.Popen(
-        [*map(str, start), "--ros-args", "-p", f"rate_hz:={rate_hz}", "--log-level", "warn"],
+        [
+            *_EXECUTORS[executor_name],
+            "--ros-args",
+            "-p",
+            f"rate_hz:={rate_hz}",
+            "--log-level",
+            "warn",
+        ],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -287,10 +293,7 @@ def between_processes(
             return
         sent.clear()
         received.clear()
-        cpu0, wall0 = _cpu_s(proc.pid), time.monotonic()
-        while time.monotonic() - wall0 < seconds:
-            executor.spin_once(timeout_sec=0.01)
-        cpu_share = (_cpu_s(proc.pid) - cpu0) / (time.monotonic() - wall0)
+        cpu_share = cpu_share_while_spinning(proc.pid, executor, seconds)
         lat = []
         for i, t in enumerate(sent[:-1]):
             after = [r for r in received if t <= r < sent[i + 1]]
@@ -313,12 +316,6 @@ def between_processes(
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process and its waited-for children (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return sum(int(f) for f in fields[11:15]) / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> None:

@@ -24,18 +24,13 @@ import time
 from pathlib import Path
 
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
+from tests.benchmarks.processes import cpu_share_while_spinning
 
 COGS_M = [(0.02, 0.0, -0.2), (0.0, 0.03, -0.2), (0.01, 0.01, -0.25)]
 
 
 def max_gap_s(stamps: list[float]) -> float:
     return max(b - a for a, b in itertools.pairwise(stamps))
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return sum(int(f) for f in fields[11:13]) / os.sysconf("SC_CLK_TCK")
 
 
 def _rig_cpu_share(engine: str, scene_rate_hz: float, seconds: float = 8.0) -> float:
@@ -61,10 +56,8 @@ def _rig_cpu_share(engine: str, scene_rate_hz: float, seconds: float = 8.0) -> f
         warm = time.monotonic() + 6.0  # start-up (MuJoCo's statics) and discovery
         while time.monotonic() < warm:
             executor.spin_once(timeout_sec=0.05)
-        cpu0, wall0, seen0 = _cpu_s(proc.pid), time.monotonic(), len(scenes)
-        while time.monotonic() - wall0 < seconds:
-            executor.spin_once(timeout_sec=0.05)
-        share = (_cpu_s(proc.pid) - cpu0) / (time.monotonic() - wall0)
+        seen0 = len(scenes)
+        share = cpu_share_while_spinning(proc.pid, executor, seconds, timeout_s=0.05)
         if scene_rate_hz > 0 and len(scenes) - seen0 < 0.5 * scene_rate_hz * seconds:
             print(f"  (only {len(scenes) - seen0} scenes received in {seconds:g} s)")
         return share

@@ -15,23 +15,14 @@ import time
 from pathlib import Path
 
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
+from tests.benchmarks.processes import cpu_share_while_spinning, on_single_threaded_executor
 
 STARTS = {
     "events executor": [str(Path(sys.executable).parent / "angle-sensor-sim")],
-    "single-threaded executor (before)": [
-        sys.executable,
-        "-c",
-        "import dataclasses, sys; import angle_sensor_sim.node as n; "
-        "n.NODE_SPEC = dataclasses.replace(n.NODE_SPEC, make_executor=None); "
-        "from leveling_common.node_main import run_node; "
-        "run_node('angle_sensor_sim', 'angle_sensor_sim.node', sys.argv)",
-    ],
+    "single-threaded executor (before)": on_single_threaded_executor(
+        "angle_sensor_sim", "angle_sensor_sim.node"
+    ),
 }
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return sum(int(f) for f in fields[11:13]) / os.sysconf("SC_CLK_TCK")
 
 
 def sensor_cpu_share(start: list[str], seconds: float = 8.0) -> tuple[float, int]:
@@ -69,10 +60,9 @@ def sensor_cpu_share(start: list[str], seconds: float = 8.0) -> tuple[float, int
         warm = time.monotonic() + 4.0
         while time.monotonic() < warm:
             executor.spin_once(timeout_sec=0.01)
-        cpu0, wall0, seen0 = _cpu_s(proc.pid), time.monotonic(), len(samples)
-        while time.monotonic() - wall0 < seconds:
-            executor.spin_once(timeout_sec=0.01)
-        return (_cpu_s(proc.pid) - cpu0) / (time.monotonic() - wall0), len(samples) - seen0
+        seen0 = len(samples)
+        share = cpu_share_while_spinning(proc.pid, executor, seconds)
+        return share, len(samples) - seen0
     finally:
         proc.send_signal(2)
         proc.wait(timeout=10)

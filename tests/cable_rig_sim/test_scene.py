@@ -12,7 +12,7 @@ from geometry_msgs.msg import TransformStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cable_rig_sim.engines import ENGINES, make_rig
-from cable_rig_sim.node import CableRigSimNode
+from cable_rig_sim.node import CableRigSimNode, stamp_from_seconds
 from cable_rig_sim.params import RigParams, diagonals
 from cable_rig_sim.scene import RigScene
 from cable_rig_sim.scene_markers import SLACK, WORLD_FRAME, body_transform, scene_markers
@@ -119,7 +119,7 @@ def _xyz(p: Any) -> np.ndarray:
 def test_markers_draw_the_scene(engine: str) -> None:
     rig = _moved(engine, SLACK_CASE, SLACK_UNITS_M, 8.0)
     s = rig.scene()
-    markers = scene_markers(s, stamp_from(1.5))
+    markers = scene_markers(s, stamp_from_seconds(1.5))
     first = markers.markers[0]
     assert first.action == Marker.DELETEALL  # clears what a payload change removed
     for m in markers.markers:
@@ -153,16 +153,10 @@ def test_markers_draw_the_scene(engine: str) -> None:
         np.testing.assert_allclose(_xyz(slider.pose.position), where + 0.02 * s.normal, atol=1e-6)
     np.testing.assert_allclose(_xyz(ns["cog"][0].pose.position), s.cog_m, atol=1e-6)
     assert "theta_x" in ns["tilt"][0].text
-    tf = body_transform(s, stamp_from(1.5), "payload")
+    tf = body_transform(s, stamp_from_seconds(1.5), "payload")
     assert (tf.header.frame_id, tf.child_frame_id) == (WORLD_FRAME, "payload")
     t = tf.transform.translation
     np.testing.assert_allclose([t.x, t.y, t.z], s.origin_m)
-
-
-def stamp_from(t_s: float) -> Any:
-    from cable_rig_sim.node import stamp_from_seconds
-
-    return stamp_from_seconds(t_s)
 
 
 class _SceneHarness(Nodes):
