@@ -304,6 +304,7 @@ class LevelingControllerNode(LifecycleNode):
             self._configure_error = str(error)
             if not self._starting:  # at start-up the error ends the process in one line
                 self.get_logger().error(f"configure failed: {error}")
+            self._report_now()  # say why at the next tick, not a diagnostics period later
             return TransitionCallbackReturn.FAILURE
         self._configure_error = ""
         self._joint_pos_m, self._joint_time_s = None, -math.inf

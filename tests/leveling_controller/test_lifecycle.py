@@ -185,9 +185,12 @@ def test_a_bad_model_fails_configure_and_says_why(ros_context: Any) -> None:
     m = Managed(ros_context, model_path="/nonexistent/model.json")
     try:
         assert not m.set(Transition.TRANSITION_CONFIGURE) and m.state() == "unconfigured"
-        m.feed(0.3)
-        assert "configure failed" in m.reports[-1]["reason"]
+        m.spin_until(  # the next tick reports why, after any report from before
+            lambda: bool(m.reports) and "configure failed" in m.reports[-1]["reason"],
+            timeout_sec=0.02,
+        )
         assert "no such model file" in m.reports[-1]["reason"]
+        assert m.reports[-1]["lifecycle"] == "unconfigured"
     finally:
         m.close()
 
