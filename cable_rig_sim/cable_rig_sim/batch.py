@@ -342,11 +342,12 @@ class RigBatch:
         rate: np.ndarray = (self._rest_rotation(ahead, hook) - self.w) / eps
         return rate
 
-    def adopt(self, old: RigBatch) -> None:
+    def adopt(self, old: RigBatch, rows: Sequence[int] | None = None) -> None:
         """Carry on from ``old`` (same rows, a new payload): units, time, streams, motion.
 
         The hook's position and velocity and the bodies' orientation and rates are kept, so
         a new centre of gravity leaves a body out of its new equilibrium and it swings there.
+        Only ``rows`` (None: all) changed payload; the others carry on exactly as they were.
         """
         hook, hook_rate = old.hook_state()
         self.time_s = old.time_s
@@ -365,6 +366,12 @@ class RigBatch:
         self.x = x
         self.force_n = old.force_n.copy()
         self._cache = {}
+        if rows is not None:
+            keep = np.ones(self.n, dtype=bool)
+            keep[list(rows)] = False
+            self.x[keep], self.w[keep], self._hook[keep] = old.x[keep], old.w[keep], old._hook[keep]
+            self._settled[keep] = old._settled[keep]
+            self._all_settled = bool(self._settled.all())
 
 
 def _rotation_coefficients(

@@ -192,6 +192,7 @@ def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> Stat
         return e
 
     h = _initial_guess(b, u) if h0 is None else np.array(h0, float)
+    active = np.ones(n, dtype=bool)  # a row stops on its own step, so rows do not interact
     for _ in range(60):
         grad, hess, _ = _gradient_hessian(b, h, lengths, g)
         lam, vec = np.linalg.eigh(hess)
@@ -205,8 +206,10 @@ def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> Stat
             if not bad.any():
                 break
             alpha = np.where(bad, 0.5 * alpha, alpha)
-        h = h - alpha[:, None] * step
-        if np.max(np.abs(alpha[:, None] * step)) < 1e-13:
+        moved = alpha[:, None] * step
+        h = h - np.where(active[:, None], moved, 0.0)
+        active &= np.max(np.abs(moved), axis=1) >= 1e-13
+        if not active.any():
             break
     else:
         raise StaticsError(f"statics did not converge for {n} unit positions")

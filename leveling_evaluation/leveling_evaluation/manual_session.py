@@ -18,19 +18,20 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import math
 import sys
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from angle_sensor_sim.model import Inclinometer, InclinometerParams
-from cable_rig_sim.params import StaticsError, diagonals
-from cable_rig_sim.physics import CableRig, RigParams
-from cable_rig_sim.statics import solve_statics
+from angle_sensor_sim.model import InclinometerBatch, InclinometerParams
+from cable_rig_sim.batch import RigBatch
+from cable_rig_sim.params import RigParams, StaticsError, diagonals, payload_params
+from cable_rig_sim.statics import Bridle, solve_bridle, solve_statics
 from leveling_common.interface import (
     INCLINATION,
     JOINT_NAMES,
@@ -77,10 +78,14 @@ class SessionConfig:
     true_inclination_hz: float = 2.0  # ground truth for evaluation only
     noise_std_deg: float = 0.03
     dt_s: float = 0.01
+    # Adjustments per stretch, the stretches run side by side (simulate_session); 0: one.
+    stretch_adjustments: int = 0
 
     def __post_init__(self) -> None:
         if self.adjustments < 1:
             raise ValueError(f"adjustments must be >= 1, got {self.adjustments}")
+        if self.stretch_adjustments < 0:
+            raise ValueError(f"stretch_adjustments must be >= 0, got {self.stretch_adjustments}")
         for name in ("inclination_hz", "joint_state_hz", "true_inclination_hz"):
             steps = 1.0 / (getattr(self, name) * self.dt_s)
             if abs(steps - round(steps)) > 1e-9 or steps < 1:
@@ -173,8 +178,10 @@ def cog_for_rest_tilt(
     start = np.linalg.solve(np.array([e2[:2], e1[:2]]), rhs)
     u = np.atleast_2d(unit_pos_m)
 
-    def residual(gxy: np.ndarray) -> np.ndarray:
-        return np.array([_tilt_deg(p, u, (g[0], g[1], -depth_m))[0] for g in gxy]) - tilt_deg
+    def residual(gxy: np.ndarray) -> np.ndarray:  # the probes' CoGs as rows of one solve
+        bridle = Bridle.of([p] * len(gxy), np.column_stack([gxy, np.full(len(gxy), -depth_m)]))
+        tilt_rad = solve_bridle(bridle, np.repeat(u, len(gxy), axis=0)).tilt_rad
+        return np.degrees(tilt_rad) - tilt_deg
 
     gx, gy = _newton(residual, start)
     return (float(gx), float(gy), -depth_m)
@@ -188,92 +195,104 @@ def level_position_m(
 
 
 # ----------------------------------------------------------------------- the session
-class _Session:
-    """Rig, sensor and operator in lockstep; publishes through ``emit`` while recording."""
+# What an operator's procedure asks of the rig between two of its decisions: a number of
+# physics steps, or UNTIL_STOPPED (until both units stand on their targets, at most 60 s).
+UNTIL_STOPPED = -1
+Wait = Generator[int, None, None]
+
+
+def _stretch_seeds(seed: int, stretch: int) -> tuple[int, int, int]:
+    """(rig, sensor, operator) seeds of a stretch; stretch 0 has the session's own."""
+    entropy = seed if stretch == 0 else (seed, stretch)
+    rig, sensor, op = (
+        int(s.generate_state(1)[0]) for s in np.random.SeedSequence(entropy).spawn(3)
+    )
+    return rig, sensor, op
+
+
+class _Stretch:
+    """One operator's procedure over consecutive adjustments, as a generator of waits.
+
+    It decides from what a row of the lockstep shows (its readout, its units) and acts on
+    that row; the lockstep steps the physics. Messages go to ``messages`` in stretch time.
+    """
 
     def __init__(
-        self, config: SessionConfig, operator: OperatorParams, seed: int, emit: Emit
+        self,
+        rows: _Lockstep,
+        row: int,
+        first: int,
+        count: int,
+        op_seed: int,
+        gain_bias: np.ndarray | None = None,
     ) -> None:
-        rig_seed, sensor_seed, op_seed = (
-            int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(3)
-        )
-        self.config, self.op, self.emit = config, operator, emit
+        self.rows, self.row, self.first, self.count = rows, row, first, count
+        self.config, self.op = rows.config, rows.op
         self.rng = np.random.default_rng(op_seed)
-        self.gain_bias = 1.0 + self.rng.normal(0.0, operator.gain_bias_std, 2)
-        self.rig = CableRig(RigParams(), seed=rig_seed)
-        sensor = InclinometerParams(
-            rate_hz=config.inclination_hz, noise_std_deg=config.noise_std_deg
-        )
-        self.sensor = Inclinometer(sensor, seed=sensor_seed)
-        self.recording = True
-        self.step_count = 0
-        self.js_every = round(1.0 / (config.joint_state_hz * config.dt_s))
-        self.true_every = round(1.0 / (config.true_inclination_hz * config.dt_s))
+        # The session's one operator: the first stretch draws its bias, the others share it.
+        if gain_bias is None:
+            gain_bias = 1.0 + self.rng.normal(0.0, self.op.gain_bias_std, 2)
+        self.gain_bias = gain_bias
+        # A later stretch's re-centred start falls in a pause of the recorder.
+        self.recording = first == 0
+        self.end_s = math.nan
         self.readings: deque[tuple[float, float, float]] = deque(maxlen=400)
+        self.messages: list[tuple[str, float, tuple[float, ...]]] = []
+        self.adjustments: list[Adjustment] = []
 
-    # -- time passing
     @property
     def now(self) -> float:
-        """Simulated time in s, on the step grid."""
-        return round(self.step_count * self.config.dt_s, 9)
+        return self.rows.now
 
-    def advance(self, duration_s: float) -> None:
-        for _ in range(max(1, round(duration_s / self.config.dt_s))):
-            self._step()
+    def emit(self, kind: str, t_s: float, values: tuple[float, ...]) -> None:
+        if self.recording:
+            self.messages.append((kind, t_s, values))
 
-    def _step(self) -> None:
-        rig = self.rig
-        rig.step(self.config.dt_s)
-        self.step_count += 1
-        t = self.now  # the step grid (the rig's own clock sums floats and drifts off it)
-        reading = self.sensor.update(t, rig.specific_force_m_s2)
-        if reading is not None:
-            self.readings.append((t, float(reading[0]), float(reading[1])))
-        if not self.recording:
-            return
-        if reading is not None:
-            self.emit("inclination", t, tuple(math.radians(v) for v in reading.tolist()))
-        if self.step_count % self.js_every == 0:
-            self.emit("joint_states", t, (*rig.unit_pos_m.tolist(), *rig.unit_vel_m_s.tolist()))
-        if self.step_count % self.true_every == 0:
-            self.emit("true_inclination", t, tuple(rig.true_tilt_rad.tolist()))
-
-    def wait_until_stopped(self) -> None:
-        """Until both units stand on their targets (the position loop snaps on arrival)."""
-        rig = self.rig
-        for _ in range(round(60.0 / self.config.dt_s)):
-            if not rig.unit_vel_m_s.any() and np.array_equal(rig.unit_pos_m, rig.target_pos_m):
-                return
-            self._step()
-
-    def wait_steady(self) -> None:
-        """Until the readout stays within the operator's spread for a whole window."""
-        op, window = self.op, self.op.steady_window_s
-        waited = 0.0
-        while waited < op.max_steady_wait_s:
-            self.advance(0.1)
-            waited += 0.1
-            if waited < window:
-                continue
-            recent = np.array([r[1:] for r in self.readings if r[0] > self.now - window])
-            if len(recent) and np.ptp(recent, axis=0).max() <= op.steady_spread_deg:
-                return
-
-    def read(self) -> np.ndarray:
-        """The operator's reading: the mean readout over a short look."""
-        t0 = self.now
-        self.advance(self._draw(self.op.read_s))
-        values = [r[1:] for r in self.readings if r[0] > t0]
-        return np.mean(values, axis=0)
+    def _steps(self, duration_s: float) -> int:
+        return max(1, round(duration_s / self.config.dt_s))
 
     def _draw(self, bounds: tuple[float, float]) -> float:
         return float(self.rng.uniform(*bounds))
 
+    @property
+    def unit_pos_m(self) -> np.ndarray:
+        return self.rows.rig.u[self.row].copy()
+
+    def run(self) -> Wait:
+        yield self._steps(1.0)  # a moment of the first (centred) payload at rest
+        for i in range(self.first, self.first + self.count):
+            self.adjustments.append((yield from self.adjust(i)))
+
+    def wait_steady(self) -> Wait:
+        """Until the readout stays within the operator's spread for a whole window."""
+        op, window = self.op, self.op.steady_window_s
+        waited = 0.0
+        while waited < op.max_steady_wait_s:
+            yield self._steps(0.1)
+            waited += 0.1
+            if waited < window:
+                continue
+            recent = np.array(self._readout_since(self.now - window))
+            if len(recent) and np.ptp(recent, axis=0).max() <= op.steady_spread_deg:
+                return
+
+    def read(self) -> Generator[int, None, np.ndarray]:
+        """The operator's reading: the mean readout over a short look."""
+        t0 = self.now
+        yield self._steps(self._draw(self.op.read_s))
+        mean: np.ndarray = np.mean(self._readout_since(t0), axis=0)
+        return mean
+
+    def _readout_since(self, t0_s: float) -> list[tuple[float, float]]:
+        """The readout's values after t0_s in time order (found from the newest back)."""
+        newest = itertools.takewhile(lambda r: r[0] > t0_s, reversed(self.readings))
+        return [r[1:] for r in reversed(list(newest))]
+
     # -- payloads
     def new_payload(self) -> tuple[float, tuple[float, float, float], np.ndarray]:
         """Mass, CoG and true level position of a payload whose rest tilt lies in the box."""
-        c, u = self.config, self.rig.unit_pos_m
-        limit = self.rig.params.unit_stroke_m - c.stroke_margin_m
+        c, u, rig_params = self.config, self.unit_pos_m, self.rows.params[self.row]
+        limit = rig_params.unit_stroke_m - c.stroke_margin_m
         while True:
             tilt = self.rng.uniform(-c.tilt_range_deg, c.tilt_range_deg, 2)
             mass = float(self.rng.uniform(*c.mass_range_kg))
@@ -283,7 +302,7 @@ class _Session:
             # Cheap screen first (about 13 mm/deg at most), then the exact statics.
             if np.any(np.abs(u - 0.0135 * tilt[::-1]) > limit + 0.01):
                 continue
-            params = replace(self.rig.params, payload_mass_kg=mass)
+            params = replace(rig_params, payload_mass_kg=mass)
             try:
                 cog = cog_for_rest_tilt(params, u, tilt, depth)
                 level = level_position_m(params, cog, u)
@@ -293,45 +312,45 @@ class _Session:
                 return mass, cog, level
 
     # -- one adjustment
-    def adjust(self, index: int) -> Adjustment:
-        op, rig = self.op, self.rig
+    def adjust(self, index: int) -> Generator[int, None, Adjustment]:
+        op, rows, row = self.op, self.rows, self.row
         mass, cog, level_m = self.new_payload()
         tolerance = self._draw(op.tolerance_deg)
         impatient = bool(self.rng.random() < op.impatience)
         self.recording = self.config.record_weight_changes
-        rig.set_payload(payload_mass_kg=mass, cog_offset_m=cog)
-        rest_start = np.degrees(rig.rest_tilt_rad)
+        rows.set_payload(row, mass, cog)
+        rest_start = np.degrees(rows.rig.rest_tilt_rad[row])
         if impatient:  # hurries the weights on and reads while the payload still swings
-            self.advance(self._draw(op.hurried_weight_change_s))
+            yield self._steps(self._draw(op.hurried_weight_change_s))
             self.recording = True
-            self.advance(0.5)
+            yield self._steps(0.5)
         else:
-            self.advance(self._draw(self.config.weight_change_s))
+            yield self._steps(self._draw(self.config.weight_change_s))
             self.recording = True
-            self.wait_steady()
+            yield from self.wait_steady()
         t_read = self.now
-        reading = first_read = self.read()
-        u_start = rig.unit_pos_m
+        reading = first_read = yield from self.read()
+        u_start = self.unit_pos_m
         t_first = t_end = math.nan
         jogs = 0
         while np.abs(reading).max() > tolerance and jogs < op.max_jogs:
-            self.advance(self._draw(op.reaction_s))
+            yield self._steps(self._draw(op.reaction_s))
             # Crossed axes: unit x mends theta_y, unit y mends theta_x; an axis that looks
             # level is left alone.
             gain = op.rule_of_thumb_mm_per_deg * self.gain_bias
             gain = gain * (1.0 + self.rng.normal(0.0, op.jog_error_std, 2))
             crossed = reading[::-1]
             jog_m = np.where(np.abs(crossed) > tolerance, -1e-3 * gain * crossed, 0.0)
-            target = rig.command(rig.unit_pos_m + jog_m)
+            target = rows.rig.command((self.unit_pos_m + jog_m)[None], np.array([row]))[0]
             if jogs == 0:
                 t_first = self.now
             self.emit("position_commands", self.now, tuple(target.tolist()))
             jogs += 1
-            self.wait_until_stopped()
+            yield UNTIL_STOPPED
             t_end = self.now
-            self.advance(self._draw(op.pause_s))
-            reading = self.read()
-        self.advance(op.final_look_s)
+            yield self._steps(self._draw(op.pause_s))
+            reading = yield from self.read()
+        yield self._steps(op.final_look_s)
         return Adjustment(
             index=index,
             payload_mass_kg=mass,
@@ -344,13 +363,103 @@ class _Session:
             theta_read_deg=_xy(first_read),
             theta_rest_start_deg=_xy(rest_start),
             u_start_mm=_xy(u_start * 1e3),
-            u_end_mm=_xy(rig.unit_pos_m * 1e3),
+            u_end_mm=_xy(self.unit_pos_m * 1e3),
             u_level_change_mm=_xy((level_m - u_start) * 1e3),
             jogs=jogs,
             final_read_deg=_xy(reading),
-            final_rest_deg=_xy(np.degrees(rig.rest_tilt_rad)),
+            final_rest_deg=_xy(np.degrees(rows.rig.rest_tilt_rad[row])),
             gave_up=bool(np.abs(reading).max() > tolerance),
         )
+
+
+class _Lockstep:
+    """Rigs and sensors of many stretches in lockstep, a batch row each (RigBatch and
+    InclinometerBatch): a row's numbers are what the same stretch gives alone."""
+
+    def __init__(self, config: SessionConfig, operator: OperatorParams, seeds: list[int]) -> None:
+        self.config, self.op = config, operator
+        self.params = [RigParams()] * len(seeds)
+        self.rig = RigBatch(self.params, seeds)
+        self.step_count = 0
+        self.js_every = round(1.0 / (config.joint_state_hz * config.dt_s))
+        self.true_every = round(1.0 / (config.true_inclination_hz * config.dt_s))
+
+    @property
+    def now(self) -> float:
+        """Simulated time in s, on the step grid (the rig's own clock sums floats)."""
+        return round(self.step_count * self.config.dt_s, 9)
+
+    def set_payload(self, row: int, mass_kg: float, cog_m: tuple[float, float, float]) -> None:
+        """Row ``row`` takes a new payload and swings from where it is (CableRig.set_payload);
+        the other rows carry on exactly."""
+        old = self.rig
+        self.params = list(self.params)
+        self.params[row] = payload_params(
+            self.params[row], old.cog_offsets_m[row], payload_mass_kg=mass_kg, cog_offset_m=cog_m
+        )
+        cogs = old.cog_offsets_m.copy()
+        cogs[row] = cog_m
+        self.rig = RigBatch(self.params, old.seeds, cog_offsets_m=cogs)
+        self.rig.adopt(old, [row])
+
+    def run(self, stretches: list[_Stretch], sensor_seeds: list[int]) -> None:
+        """Step every row until every stretch has finished its adjustments."""
+        c = self.config
+        sensor = InclinometerBatch(
+            [InclinometerParams(rate_hz=c.inclination_hz, noise_std_deg=c.noise_std_deg)]
+            * len(stretches),
+            sensor_seeds,
+        )
+        waits = [s.run() for s in stretches]
+        wake = np.zeros(len(stretches), dtype=np.int64)  # step at which a row decides next
+        until_stopped = np.zeros(len(stretches), dtype=bool)
+        done = np.zeros(len(stretches), dtype=bool)
+
+        def resume(i: int) -> None:
+            while True:
+                try:
+                    wait = next(waits[i])
+                except StopIteration:
+                    done[i], wake[i] = True, -1
+                    stretches[i].recording, stretches[i].end_s = False, self.now
+                    return
+                if wait != UNTIL_STOPPED:
+                    wake[i], until_stopped[i] = self.step_count + wait, False
+                    return
+                rig = self.rig  # a new batch after a payload change
+                if rig.v[i].any() or not np.array_equal(rig.u[i], rig.target[i]):
+                    wake[i], until_stopped[i] = self.step_count + round(60.0 / c.dt_s), True
+                    return
+
+        for i in range(len(stretches)):
+            resume(i)
+        while not done.all():
+            self.rig.step(c.dt_s)
+            self.step_count += 1
+            self._record(stretches, sensor.update(self.now, self.rig.specific_force_m_s2))
+            due = wake == self.step_count
+            if until_stopped.any():
+                rig = self.rig
+                stopped = ~rig.v.any(axis=1) & (rig.u == rig.target).all(axis=1)
+                due |= until_stopped & stopped
+            for i in np.flatnonzero(due).tolist():
+                resume(i)
+
+    def _record(self, stretches: list[_Stretch], readings_deg: np.ndarray) -> None:
+        t, n = self.now, self.step_count
+        rig = self.rig
+        sampled = np.flatnonzero(~np.isnan(readings_deg[:, 0]))
+        for i in sampled.tolist():
+            x, y = readings_deg[i].tolist()
+            stretches[i].readings.append((t, x, y))
+            stretches[i].emit("inclination", t, (math.radians(x), math.radians(y)))
+        if n % self.js_every == 0:
+            for i, s in enumerate(stretches):
+                s.emit("joint_states", t, (*rig.u[i].tolist(), *rig.v[i].tolist()))
+        if n % self.true_every == 0:
+            tilt = rig.true_tilt_rad
+            for i, s in enumerate(stretches):
+                s.emit("true_inclination", t, tuple(tilt[i].tolist()))
 
 
 def _xy(values: np.ndarray) -> tuple[float, float]:
@@ -361,10 +470,44 @@ def _xy(values: np.ndarray) -> tuple[float, float]:
 def simulate_session(
     config: SessionConfig, operator: OperatorParams, seed: int, emit: Emit
 ) -> list[Adjustment]:
-    """Run the whole session; every recorded message goes to ``emit``. Deterministic per seed."""
-    session = _Session(config, operator, seed, emit)
-    session.advance(1.0)  # a moment of the first (centred) payload at rest
-    return [session.adjust(i) for i in range(config.adjustments)]
+    """Run the whole session; every recorded message goes to ``emit``. Deterministic per seed.
+
+    A session of more than ``config.stretch_adjustments`` adjustments runs as stretches of
+    that many, side by side as batch rows, and is recorded one stretch after the other: each
+    stretch starts with the units centred, as if the operator had re-centred them during a
+    weight change, with its own random streams. ``stretch_adjustments = 0`` runs the whole
+    session as one stretch.
+    """
+    size = config.stretch_adjustments or config.adjustments
+    counts = [min(size, config.adjustments - first) for first in range(0, config.adjustments, size)]
+    seeds = [_stretch_seeds(seed, k) for k in range(len(counts))]
+    rows = _Lockstep(config, operator, [rig for rig, _, _ in seeds])
+    stretches: list[_Stretch] = []
+    for k, count in enumerate(counts):
+        bias = stretches[0].gain_bias if stretches else None
+        stretches.append(_Stretch(rows, k, k * size, count, seeds[k][2], bias))
+    rows.run(stretches, [sensor for _, sensor, _ in seeds])
+    return _concatenate(stretches, emit)
+
+
+def _concatenate(stretches: list[_Stretch], emit: Emit) -> list[Adjustment]:
+    """The stretches one after the other in time: messages to ``emit``, the adjustments."""
+    adjustments: list[Adjustment] = []
+    offset_s = 0.0
+    for s in stretches:
+        for kind, t_s, values in s.messages:
+            emit(kind, round(offset_s + t_s, 9), values)
+        adjustments += [
+            replace(
+                a,
+                t_read_start_s=round(offset_s + a.t_read_start_s, 9),
+                t_first_motion_s=round(offset_s + a.t_first_motion_s, 9),
+                t_end_s=round(offset_s + a.t_end_s, 9),
+            )
+            for a in s.adjustments
+        ]
+        offset_s = round(offset_s + s.end_s, 9)
+    return adjustments
 
 
 # ----------------------------------------------------------------------- recording
@@ -476,6 +619,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--adjustments", type=int, default=SessionConfig.adjustments)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--stretch-adjustments",
+        type=int,
+        default=0,
+        help="run the session as stretches of this many adjustments side by side, each "
+        "starting with the units centred (faster; other draws); 0: one stretch (the shipped "
+        "bag)",
+    )
+    parser.add_argument(
         "--record-weight-changes",
         action="store_true",
         help="keep recording while the weights are changed (a larger bag)",
@@ -483,7 +634,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = SessionConfig(
-            adjustments=args.adjustments, record_weight_changes=args.record_weight_changes
+            adjustments=args.adjustments,
+            record_weight_changes=args.record_weight_changes,
+            stretch_adjustments=args.stretch_adjustments,
         )
         adjustments = record_session(args.out, config, OperatorParams(), args.seed)
     except (BagError, ValueError) as exc:

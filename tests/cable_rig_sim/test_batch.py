@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from cable_rig_sim.batch import RigBatch
+from cable_rig_sim.params import payload_params
 from cable_rig_sim.physics import CableRig, RigParams
 from cable_rig_sim.statics import (
+    Bridle,
     StaticsTable,
     resolve_cog_offset,
     resolve_cog_offsets,
@@ -115,6 +117,49 @@ def test_a_rows_gusts_depend_only_on_its_own_seed() -> None:
     assert np.array_equal(np.array(forces[0]), np.array(forces[1]))
     assert np.std(forces[0]) == pytest.approx(5.0, rel=0.1)
     assert np.all(small.force_n[1] == 0.0)  # no wind, no draws
+
+
+def test_a_payload_change_of_one_row_leaves_the_others_exactly_as_they_were() -> None:
+    """One row swaps its payload mid-run (a rebuilt batch adopting the old one for that row);
+    another row, moving its units meanwhile, stays bit for bit the same rig alone."""
+    params = payloads(2, seed=6)
+    batch, alone = RigBatch(params, [5, 6]), RigBatch(params[:1], [5])
+    targets = np.array([[0.01, -0.02], [-0.03, 0.02]])
+    batch.command(targets)
+    alone.command(targets[:1])
+    new_cog = (0.01, 0.02, -0.3)
+    for k in range(600):
+        if k == 100:
+            old = batch
+            changed = [
+                params[0],
+                payload_params(params[1], old.cog_offsets_m[1], cog_offset_m=new_cog),
+            ]
+            cogs = old.cog_offsets_m.copy()
+            cogs[1] = new_cog
+            batch = RigBatch(changed, old.seeds, cog_offsets_m=cogs)
+            batch.adopt(old, [1])
+            swing = np.abs(batch.x[1, 2:4] - batch.w[1]).max()
+            assert swing > 1e-3  # the changed row is out of its new equilibrium
+        if k == 300:
+            batch.command(-targets)
+            alone.command(-targets[:1])
+        batch.step(0.01)
+        alone.step(0.01)
+        assert np.array_equal(batch.x[0], alone.x[0]) and np.array_equal(batch.u[0], alone.u[0])
+
+
+def test_the_statics_of_a_row_do_not_depend_on_the_other_rows() -> None:
+    """Each row's Newton stops on its own step, so a row solved among slower ones is the
+    same row solved alone, to the bit."""
+    params = payloads(6, seed=8)
+    cogs = np.array([p.cog_offset_m for p in params])
+    bridle = Bridle.of(params, cogs)
+    u = np.random.default_rng(2).uniform(-0.1, 0.1, (6, 2))
+    together = solve_bridle(bridle, u).hook_m
+    for i in range(6):
+        one = solve_bridle(bridle.take(np.array([i])), u[i : i + 1]).hook_m
+        assert np.array_equal(together[i], one[0])
 
 
 def test_batched_cog_solve_equals_one_at_a_time() -> None:

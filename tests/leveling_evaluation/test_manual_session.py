@@ -35,11 +35,16 @@ def _record(out: Path, config: SessionConfig, seed: int) -> tuple[list[Adjustmen
     return adjustments, emitted
 
 
+STRETCH = 10  # adjustments per stretch of the session most tests read
+
+
 @pytest.fixture(scope="module")
 def session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Adjustment], Emitted]:
-    """30 adjustments, the recorder paused while weights are changed (the shipped bag's way)."""
+    """30 adjustments, the recorder paused while weights are changed (the shipped bag's way),
+    run as three stretches side by side (the study's way)."""
     out = tmp_path_factory.mktemp("session") / "manual"
-    adjustments, emitted = _record(out, SessionConfig(adjustments=30), seed=11)
+    config = SessionConfig(adjustments=30, stretch_adjustments=STRETCH)
+    adjustments, emitted = _record(out, config, seed=11)
     return out, adjustments, emitted
 
 
@@ -74,6 +79,48 @@ def test_deterministic_per_seed() -> None:
     assert first == again
     assert first[1] != other[1]
     assert first[0][0].payload_mass_kg != other[0][0].payload_mass_kg
+
+
+def _run(config: SessionConfig, seed: int) -> tuple[list[Adjustment], Emitted]:
+    emitted: Emitted = []
+    return simulate_session(config, OPERATOR, seed, lambda *m: emitted.append(m)), emitted
+
+
+def test_a_stretch_beside_others_is_the_same_stretch_alone() -> None:
+    """The first stretch of a split session is the session's start, message for message:
+    the batch rows do not interact, and the later stretches draw from streams of their own."""
+    alone, alone_messages = _run(SessionConfig(adjustments=2), seed=4)
+    split, split_messages = _run(SessionConfig(adjustments=6, stretch_adjustments=2), seed=4)
+    assert repr(split[:2]) == repr(alone)  # repr: NaN times compare equal
+    assert split_messages[: len(alone_messages)] == alone_messages
+    assert [a.index for a in split] == list(range(6))
+    assert len({a.payload_mass_kg for a in split}) == 6
+
+
+def test_stretches_follow_one_another_with_the_units_recentred_in_a_pause(
+    session: tuple[Path, list[Adjustment], Emitted],
+) -> None:
+    _, adjustments, emitted = session
+    times = [t for _, t, _ in emitted]
+    assert times == sorted(times)
+    starts = [a.t_read_start_s for a in adjustments]
+    assert starts == sorted(starts) and [a.index for a in adjustments] == list(range(30))
+    joints = [(t, v[:2]) for kind, t, v in emitted if kind == "joint_states"]
+    for a in adjustments[STRETCH::STRETCH]:  # a later stretch's first adjustment
+        assert a.u_start_mm == (0.0, 0.0)
+        previous = adjustments[a.index - 1]
+        k = next(i for i, j in enumerate(joints) if j[0] > previous.t_end_s and j[1] == (0, 0))
+        # The previous stretch's last sample has the units where it left them, and the next
+        # one comes after a weight change (10-16 s): the re-centring went unrecorded.
+        np.testing.assert_allclose(
+            joints[k - 1][1], np.multiply(previous.u_end_mm, 1e-3), atol=1e-15
+        )
+        assert joints[k][0] - joints[k - 1][0] >= 10.0
+
+
+def test_a_stretch_size_below_zero_is_refused() -> None:
+    with pytest.raises(ValueError, match="stretch_adjustments"):
+        SessionConfig(stretch_adjustments=-1)
 
 
 def test_every_adjustment_ends_level_within_the_operators_tolerance(

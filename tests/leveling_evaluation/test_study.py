@@ -289,7 +289,7 @@ def test_an_interrupted_study_resumes_without_redoing_conditions(tmp_path: Path)
 def test_training_levels_train_once_and_are_cached(tmp_path: Path, monkeypatch) -> None:
     trained = []
 
-    def fake_train(tolerance, seed, path, adjustments):
+    def fake_train(tolerance, seed, path, adjustments, stretch_adjustments):
         trained.append((tolerance, seed))
         Path(path).write_text("{}")
         return {"tolerance_deg": list(tolerance), "pairs": adjustments, "model_path": path}

@@ -217,7 +217,15 @@ def _concat(parts: list[BatchResult]) -> BatchResult:
 
 def _model_file(out: Path, spec: StudySpec, seed: int, condition: Condition) -> Path:
     key = hashlib.sha256(
-        json.dumps([seed, condition.label, spec.training_adjustments, code_fingerprint()]).encode()
+        json.dumps(
+            [
+                seed,
+                condition.label,
+                spec.training_adjustments,
+                spec.training_stretch_adjustments,
+                code_fingerprint(),
+            ]
+        ).encode()
     ).hexdigest()[:12]
     return out / "models" / f"operator_{condition.label}-{key}.json"
 
@@ -242,6 +250,7 @@ def _train_models(
                 session_seed,
                 str(path),
                 spec.training_adjustments,
+                spec.training_stretch_adjustments,
             )
             futures[c.label] = (sidecar, pool.submit(*job))
     start = time.monotonic()

@@ -15,6 +15,7 @@ protocol_repeats: 1000   # 5-run protocols drawn from each condition's pairs
 starts_deg: [[5.8, 2.7], [-5.6, -2.6], [5.0, 5.0], [-5.0, -5.0]]  # the paper's; pair i starts at i mod 4
 defaults: {}             # the EpisodeSpec defaults: 50 kg, CoG 0.2 m, noise 0.03 deg, no bias, no gusts
 training_adjustments: 200
+training_stretch_adjustments: 10  # the session runs as stretches of 10 side by side (0: one)
 engine: native           # the rig's engine: native or mujoco (--engine overrides)
 factors:
   - name: sensor noise

@@ -52,6 +52,7 @@ SPEC_KEYS = (
     "starts_deg",
     "defaults",
     "training_adjustments",
+    "training_stretch_adjustments",
     "factors",
     "engine",
 )
@@ -100,6 +101,9 @@ class StudySpec:
     training_adjustments: int
     factors: tuple[Factor, ...]
     engine: str = "native"  # the rig's engine of every episode (cable_rig_sim.engines)
+    # A training session runs as stretches of this many adjustments side by side
+    # (manual_session.simulate_session); 0: one stretch, as the shipped session.
+    training_stretch_adjustments: int = 10
 
     def conditions(self) -> list[Condition]:
         """The nominal condition, then each level of each factor with levels, in spec order."""
@@ -285,7 +289,14 @@ def parse_spec(doc: dict) -> StudySpec:
         training_adjustments=_positive_int(doc, "training_adjustments"),
         factors=tuple(factors),
         engine=_engine(doc.get("engine", "native")),
+        training_stretch_adjustments=_stretch(doc.get("training_stretch_adjustments", 10)),
     )
+
+
+def _stretch(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise StudySpecError(f"training_stretch_adjustments must be an integer >= 0, got {value!r}")
+    return value
 
 
 def _engine(value: object) -> str:

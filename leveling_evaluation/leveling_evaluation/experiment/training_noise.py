@@ -24,11 +24,16 @@ from t2fnn_core import paper_model, train_ilse
 
 
 def train_operator_model(
-    tolerance_deg: tuple[float, float], seed: int, path: str, adjustments: int
+    tolerance_deg: tuple[float, float],
+    seed: int,
+    path: str,
+    adjustments: int,
+    stretch_adjustments: int = 0,
 ) -> dict[str, object]:
-    """Simulate one session, train by ILSE, save the model to path; what the pairs were."""
+    """Simulate one session (in stretches of ``stretch_adjustments``, 0: one), train by
+    ILSE, save the model to path; what the pairs were."""
     session = simulate_session(
-        SessionConfig(adjustments=adjustments),
+        SessionConfig(adjustments=adjustments, stretch_adjustments=stretch_adjustments),
         OperatorParams(tolerance_deg=tolerance_deg),
         seed,
         lambda *_: None,
@@ -46,6 +51,7 @@ def train_operator_model(
         "tolerance_deg": list(tolerance_deg),
         "session_seed": seed,
         "adjustments": adjustments,
+        "stretch_adjustments": stretch_adjustments,
         "pairs": len(used),
         "pair_noise_rms_mm": float(np.sqrt(np.mean(np.sum((u - exact) ** 2, axis=1)))),
         "train_rmse_mm": float(result.rmse_history[-1]),
