@@ -258,7 +258,9 @@ class RigBatch:
     @property
     def angular_velocity_rad_s(self) -> np.ndarray:
         """Angular velocities (N, 3) in the body frame (rotation vector's right Jacobian)."""
-        return body_rates(*self._coefficients, self.x[:, 6], self.x[:, 7])
+        return self._cached(
+            "omega", lambda: body_rates(*self._coefficients, self.x[:, 6], self.x[:, 7])
+        )
 
     @property
     def acceleration_q(self) -> np.ndarray:

@@ -49,10 +49,10 @@ from visualization_msgs.msg import MarkerArray
 
 from cable_rig_sim import ros_params
 from cable_rig_sim.engines import DIFFERENCES, make_rig
-from cable_rig_sim.pacing import PaceMeter
+from cable_rig_sim.pacing import PaceMeter, StepPacer
 from cable_rig_sim.params import RigParams, StaticsError
 from cable_rig_sim.ros_params import PAYLOAD_FIELDS, RIG_NAMES, RIG_SPECS, RigNodeConfig
-from cable_rig_sim.scene_markers import body_transform, scene_markers
+from cable_rig_sim.scene_markers import SceneMarkers, body_transform
 from leveling_common import interface as wire
 from leveling_common import params as ros
 from leveling_common.node_main import NodeSpec
@@ -101,6 +101,8 @@ class CableRigSimNode(Node):
         self._last_event = (_OK, "running")
         self._next_diag_s = 0.0
         self._next_scene_s = 0.0
+        self._scene_markers = SceneMarkers()
+        self._state_msgs = (Imu(), Vector3Stamped(), JointState())
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.RIG_STATUS)
 
         self._imu_pub = self.create_publisher(Imu, wire.IMU, wire.STREAM_DEPTH)
@@ -133,6 +135,7 @@ class CableRigSimNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._stepping = MutuallyExclusiveCallbackGroup()
         self._pace = PaceMeter(self.config.real_time_factor)
+        self._pacer = StepPacer(self.config.real_time_factor, self._dt_s)
         self._timer: Timer | None = None
         if self.config.wall_timer:
             self._start_timer()
@@ -195,24 +198,21 @@ class CableRigSimNode(Node):
         return self.get_clock().now().to_msg()
 
     def _publish_state(self, stamp: Time) -> None:
-        rig, frame = self._rig, self.config.frame_id
-        imu = Imu()
-        imu.header.stamp, imu.header.frame_id = stamp, frame
-        q = rig.orientation_xyzw
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q.tolist()
-        w = rig.angular_velocity_rad_s
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = w.tolist()
-        f = rig.specific_force_m_s2
+        # One message object per topic, filled again at each step: a published message has
+        # been serialised, and building rclpy messages afresh is a good part of a step.
+        rig, (imu, tilt, joints) = self._rig, self._state_msgs
+        imu.header.stamp = tilt.header.stamp = joints.header.stamp = stamp
+        imu.header.frame_id = tilt.header.frame_id = self.config.frame_id
+        joints.name = self.config.joint_names
+        o = imu.orientation
+        o.x, o.y, o.z, o.w = rig.orientation_xyzw.tolist()
+        w = imu.angular_velocity
+        w.x, w.y, w.z = rig.angular_velocity_rad_s.tolist()
         acc = imu.linear_acceleration
-        acc.x, acc.y, acc.z = f.tolist()
+        acc.x, acc.y, acc.z = rig.specific_force_m_s2.tolist()
         self._imu_pub.publish(imu)
-        tilt = Vector3Stamped()
-        tilt.header.stamp, tilt.header.frame_id = stamp, frame
         tilt.vector.x, tilt.vector.y = rig.true_tilt_rad.tolist()
         self._tilt_pub.publish(tilt)
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.name = list(self.config.joint_names)
         joints.position = rig.unit_pos_m.tolist()
         joints.velocity = rig.unit_vel_m_s.tolist()
         self._joint_pub.publish(joints)
@@ -221,7 +221,7 @@ class CableRigSimNode(Node):
         assert self._scene_pubs is not None
         scene = self._rig.scene()
         markers, transform = self._scene_pubs
-        markers.publish(scene_markers(scene, stamp))
+        markers.publish(self._scene_markers(scene, stamp))
         transform.publish(body_transform(scene, stamp, self.config.frame_id))
 
     def _publish_diagnostics(self, level: int | None = None, message: str | None = None) -> None:
@@ -436,15 +436,17 @@ class CableRigSimNode(Node):
     def _start_timer(self) -> None:
         factor = float(self.get_parameter("real_time_factor").value)
         self._pace.restart(factor)
+        self._pacer.restart(factor)
         self._timer = self.create_timer(
-            self._dt_s / factor, self._on_timer, callback_group=self._stepping
+            self._pacer.period_s, self._on_timer, callback_group=self._stepping
         )
 
     def _on_timer(self) -> None:
-        """One wall-timer step, and the pace it keeps (warned about, at most every 10 s)."""
-        self.advance()
-        self._pace.record(time.monotonic(), self.sim_time_s)
-        if self._pace.behind:
+        """The steps the wall clock owes (StepPacer), and the pace they keep: warned about
+        once per PaceMeter window at most (the logger's own throttle is slow to ask)."""
+        for _ in range(self._pacer.due(time.monotonic())):
+            self.advance()
+        if self._pace.record(time.monotonic(), self.sim_time_s) and self._pace.behind:
             self.get_logger().warning(_behind_message(self._pace), throttle_duration_sec=10.0)
 
 

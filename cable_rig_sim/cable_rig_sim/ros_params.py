@@ -42,7 +42,7 @@ class RigNodeConfig:
     )
     real_time_factor: float = field(
         default=1.0,
-        metadata=param("simulated seconds per wall second of the wall timer", (0.01, 100.0)),
+        metadata=param("simulated seconds per wall second of the wall timer", (0.01, 1000.0)),
     )
     publish_clock: bool = field(
         default=False,

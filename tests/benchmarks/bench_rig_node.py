@@ -10,6 +10,11 @@ what a rebuild on the stepping path would cost: ``CableRig.set_payload`` in this
 ``scene_cost``: the node's CPU share at real time with rig/scene and rig/transform at 10 Hz
 (one subscriber to each, as a recorder or Foxglove) against ``scene_rate_hz:=0``, runs
 alternating, on each engine.
+
+``fast_rig``: the real-time factor the node achieves when asked for 25x and 100x
+(``publish_clock``, every topic at its rate, one subscriber each to /clock, rig/imu and
+rig/joint_states), measured from /clock, against the same node taking one step per timer
+tick (the pacing before StepPacer) in the same run.
 """
 
 from __future__ import annotations
@@ -87,8 +92,62 @@ def scene_cost(repeats: int = 3) -> None:
 
 
 def main() -> None:
+    fast_rig()
     payload_change_gaps()
     scene_cost()
+
+
+def _achieved(rtf: float, one_step_per_tick: bool, seconds: float = 6.0) -> tuple[float, float]:
+    """(achieved factor from /clock, CPU share of the rig) over ``seconds`` after a warm-up."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+
+    # The pacing before StepPacer: a tick every dt / rtf, one step each.
+    before = "import cable_rig_sim.pacing as p; p.MIN_TICK_S = 0.0; p.MAX_TICK_STEPS = 1; "
+    start = "from cable_rig_sim.main import main; main()"
+    code = (before if one_step_per_tick else "") + start
+    args = ["-p", "publish_clock:=true", "-p", f"real_time_factor:={rtf}"]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "--ros-args", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    rclpy.init()
+    node = rclpy.create_node("bench_fast_rig")
+    clock: list[float] = []
+    node.create_subscription(
+        Clock, "/clock", lambda m: clock.append(m.clock.sec + m.clock.nanosec * 1e-9), 100
+    )
+    node.create_subscription(Imu, "/rig/imu", lambda _m: None, 100)
+    node.create_subscription(JointState, "/rig/joint_states", lambda _m: None, 100)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        warm = time.monotonic() + 5.0
+        while time.monotonic() < warm or not clock:
+            executor.spin_once(timeout_sec=0.01)
+        sim0, wall0 = clock[-1], time.monotonic()
+        share = cpu_share_while_spinning(proc.pid, executor, seconds)
+        return (clock[-1] - sim0) / (time.monotonic() - wall0), share
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def fast_rig() -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(random.choice(ISOLATED_DOMAIN_IDS))
+    for rtf in (25.0, 100.0):
+        paced, paced_cpu = _achieved(rtf, one_step_per_tick=False)
+        single, single_cpu = _achieved(rtf, one_step_per_tick=True)
+        print(
+            f"asked for {rtf:g}x real time: {paced:.1f}x achieved ({paced_cpu:.0%} of a core); "
+            f"one step per tick {single:.1f}x ({single_cpu:.0%}): {paced / single:.1f}x faster"
+        )
 
 
 def payload_change_gaps() -> None:

@@ -5,11 +5,13 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
 
 from cable_rig_sim.node import STATUS_NAME, CableRigSimNode
-from cable_rig_sim.pacing import TOLERANCE, PaceMeter
+from cable_rig_sim.pacing import MAX_TICK_STEPS, MIN_TICK_S, TOLERANCE, PaceMeter, StepPacer
 from tests.ros_harness import Nodes, params
 
 
@@ -57,6 +59,37 @@ def test_a_new_request_forgets_the_old_estimate() -> None:
         PaceMeter(1.0, window_s=0.0)
 
 
+def test_a_tick_owes_the_steps_the_wall_clock_has_run() -> None:
+    pacer = StepPacer(1.0, 0.01)
+    assert pacer.period_s == 0.01 and pacer.due(100.0) == 1  # the first tick: one step
+    assert [pacer.due(100.0 + 0.01 * k) for k in range(1, 6)] == [1] * 5
+    assert pacer.due(100.085) == 3  # a tick 25 ms late catches up
+    assert pacer.due(100.09) == 1 and pacer.due(100.095) == 0  # an early one waits
+    assert pacer.due(101.0) == pacer.max_steps == 10  # 0.9 s late: 0.1 s caught up
+    # Fast: ticks no shorter than MIN_TICK_S, several steps each, the wall clock's total.
+    fast = StepPacer(25.0, 0.01)
+    assert fast.period_s == MIN_TICK_S
+    steps = [fast.due(k * MIN_TICK_S) for k in range(201)]  # one wall second
+    assert sum(steps) == 2501 and set(steps[1:]) == {12, 13}
+
+
+def test_a_pacer_far_behind_forgets_the_older_debt() -> None:
+    pacer = StepPacer(25.0, 0.01)
+    pacer.due(0.0)
+    assert pacer.due(1.0) == pacer.max_steps == MAX_TICK_STEPS  # 2500 owed, 100 taken
+    # Back on time, the ticks take their own share again: no race to make up the rest.
+    assert pacer.due(1.005) == 12 or pacer.due(1.005) == 13
+    slow_physics = StepPacer(100.0, 0.0005)  # 2 kHz at 100x: 1000 steps per tick
+    slow_physics.due(0.0)
+    assert slow_physics.due(1.0) == MAX_TICK_STEPS
+    pacer.restart(2.0)
+    assert pacer.due(50.0) == 1 and pacer.due(50.01) == 2
+    with pytest.raises(ValueError, match="> 0"):
+        pacer.restart(0.0)
+    with pytest.raises(ValueError, match="> 0"):
+        StepPacer(1.0, float("inf"))
+
+
 def test_a_rig_asked_for_more_than_it_can_do_says_so(ros_context: Any) -> None:
     # 2 kHz physics at 100x real time is a 5 us timer: no machine holds it.
     overrides = {"imu_rate_hz": 2000.0, "real_time_factor": 100.0, "diagnostics_period_s": 0.5}
@@ -78,5 +111,27 @@ def test_a_rig_asked_for_more_than_it_can_do_says_so(ros_context: Any) -> None:
         assert 0 < achieved < 90.0
         assert "real-time factor" in warned.message and "asked for 100" in warned.message
         assert rig.sim_time_s > 0
+    finally:
+        nodes.close()
+
+
+def test_a_fast_rig_takes_several_steps_a_tick_and_publishes_each(ros_context: Any) -> None:
+    """At 10x real time a 5 ms tick takes about 5 steps: every one is on rig/joint_states,
+    stamped with its own simulated time, none skipped."""
+    overrides = {"real_time_factor": 10.0, "publish_clock": True, "scene_rate_hz": 0.0}
+    nodes = Nodes(ros_context)
+    try:
+        nodes.add(CableRigSimNode(context=ros_context, parameter_overrides=params(overrides)))
+        stamps: list[float] = []
+
+        def on_joints(m: JointState) -> None:
+            stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+
+        nodes.probe.create_subscription(JointState, "/rig/joint_states", on_joints, 1000)
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            nodes.executor.spin_once(timeout_sec=0.01)
+        assert len(stamps) > 100
+        assert set(np.round(np.diff(stamps) / 0.01).tolist()) == {1.0}
     finally:
         nodes.close()

@@ -395,6 +395,16 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert "--seed must be >= 0" in capsys.readouterr().err
 
 
+def test_the_training_stretches_are_part_of_the_key_and_checked() -> None:
+    default, one = small_spec(), small_spec(training_stretch_adjustments=0)
+    assert default.training_stretch_adjustments == 10 and one.training_stretch_adjustments == 0
+    cond = default.conditions()[0]
+    assert default.condition_key(cond, 1) != one.condition_key(cond, 1)
+    for bad in (-1, 2.5, True, "10"):
+        with pytest.raises(StudySpecError, match="training_stretch_adjustments must be"):
+            small_spec(training_stretch_adjustments=bad)
+
+
 def test_the_engine_goes_to_every_episode_and_into_the_condition_key() -> None:
     native, mujoco = small_spec(), small_spec(engine="mujoco")
     for spec, engine in ((native, "native"), (mujoco, "mujoco")):
