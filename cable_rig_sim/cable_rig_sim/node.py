@@ -203,7 +203,7 @@ class CableRigSimNode(Node):
         rig, (imu, tilt, joints) = self._rig, self._state_msgs
         imu.header.stamp = tilt.header.stamp = joints.header.stamp = stamp
         imu.header.frame_id = tilt.header.frame_id = self.config.frame_id
-        joints.name = self.config.joint_names
+        joints.name = list(self.config.joint_names)
         o = imu.orientation
         o.x, o.y, o.z, o.w = rig.orientation_xyzw.tolist()
         w = imu.angular_velocity

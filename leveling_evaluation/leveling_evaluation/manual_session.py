@@ -378,7 +378,7 @@ class _Lockstep:
 
     def __init__(self, config: SessionConfig, operator: OperatorParams, seeds: list[int]) -> None:
         self.config, self.op = config, operator
-        self.params = [RigParams()] * len(seeds)
+        self.params = [RigParams() for _ in seeds]  # each row's, as its payload changes
         self.rig = RigBatch(self.params, seeds)
         self.step_count = 0
         self.js_every = round(1.0 / (config.joint_state_hz * config.dt_s))
@@ -393,7 +393,6 @@ class _Lockstep:
         """Row ``row`` takes a new payload and swings from where it is (CableRig.set_payload);
         the other rows carry on exactly."""
         old = self.rig
-        self.params = list(self.params)
         self.params[row] = payload_params(
             self.params[row], old.cog_offsets_m[row], payload_mass_kg=mass_kg, cog_offset_m=cog_m
         )
@@ -420,7 +419,7 @@ class _Lockstep:
                 try:
                     wait = next(waits[i])
                 except StopIteration:
-                    done[i], wake[i] = True, -1
+                    done[i], wake[i], until_stopped[i] = True, -1, False
                     stretches[i].recording, stretches[i].end_s = False, self.now
                     return
                 if wait != UNTIL_STOPPED:
