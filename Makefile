@@ -55,12 +55,13 @@ results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
 	$(VENV)/bin/leveling-experiment sweep --out out/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --out out/study
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment sessions --out out/sessions
 	$(VENV)/bin/leveling-experiment paper --engine mujoco --out out/mujoco/paper
 	$(VENV)/bin/leveling-experiment sweep --engine mujoco --out out/mujoco/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --spec $(MUJOCO_STUDY) \
 		--out out/mujoco/study
 	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --study out/study \
-		--mujoco out/mujoco --out docs/results.md
+		--mujoco out/mujoco --sessions out/sessions --out docs/results.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis

@@ -480,3 +480,40 @@ def test_a_small_real_study_from_the_command_line(tmp_path: Path) -> None:
     assert (out / "std_ratio.png").exists() and "sensor noise | 0.1 | 8 |" in (
         out / "results.md"
     ).read_text()
+
+
+def test_sessions_run_the_studys_model_first_then_models_of_their_own(tmp_path: Path) -> None:
+    """`leveling-experiment sessions`: session 0 is the study's own model and record; the
+    others come from sessions of their own, on the same pairs; the report shows them."""
+    from leveling_evaluation.experiment.cli import main
+    from leveling_evaluation.experiment.report import _sessions_section
+    from leveling_evaluation.experiment.sessions import run_sessions
+
+    factor = {"name": "training", "field": "operator_tolerance_deg", "levels": [[0.1, 0.3]]}
+    overrides = {
+        "factors": [factor],
+        "episodes": 4,
+        "training_adjustments": 4,
+        "training_stretch_adjustments": 2,
+    }
+    spec = small_spec(**overrides)
+    studied = study.run_study(tmp_path / "study", spec, seed=2, jobs=1)
+    spec_file = tmp_path / "spec.json"
+    spec_file.write_text(json.dumps({**spec.to_json(), **overrides}))
+    args = ["--spec", str(spec_file), "--sessions", "2", "--seed", "2", "--jobs", "1"]
+    assert main(["sessions", "--out", str(tmp_path / "sessions"), *args]) == 0
+    doc = json.loads((tmp_path / "sessions" / "results.json").read_text())
+    (level,) = doc["levels"]
+    first, second = level["sessions"]
+    record = next(c for c in studied["conditions"] if c["field"] == "operator_tolerance_deg")
+    assert first["std_ratio"] == record["std_ratio"] and first["n_pairs"] == 4
+    models = [Path(s["model"]["model_path"]).read_text() for s in (first, second)]
+    assert models[0] == Path(studied["models"][0]["model_path"]).read_text()
+    assert models[0] != models[1] and second["n_pairs"] == 4
+    section = "\n".join(_sessions_section(tmp_path / "sessions"))
+    assert "From one training session to the next" in section
+    assert "| 0.1-0.3 | 1 |" in section and "2 sessions, ratios" in section
+    with pytest.raises(ValueError, match="at least 2"):
+        run_sessions(tmp_path / "x", spec, sessions=1)
+    with pytest.raises(ValueError, match="no operator_tolerance_deg levels"):
+        run_sessions(tmp_path / "x", small_spec(), sessions=2)

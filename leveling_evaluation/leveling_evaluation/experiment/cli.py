@@ -2,7 +2,8 @@
 
 `paper`, `sweep` and `study` each write DIR/results.json, a Markdown table and figures;
 `report` turns them into docs/results.md. `study` sweeps every uncertainty factor with
-paired episodes and 95 % intervals (docs/study.md), locally or on a Dask cluster.
+paired episodes and 95 % intervals (docs/study.md), locally or on a Dask cluster;
+`sessions` runs the training-data levels with several trained models each.
 """
 
 from __future__ import annotations
@@ -151,6 +152,22 @@ def run_study(
     return doc
 
 
+def run_sessions(
+    out: Path,
+    spec_path: Path | None,
+    episodes: int | None,
+    sessions: int,
+    seed: int,
+    jobs: int | None,
+) -> dict[str, object]:
+    from .sessions import run_sessions as run
+    from .study_spec import load_spec
+
+    doc = run(out, load_spec(spec_path, episodes), sessions, seed, jobs)
+    print((out / "results.md").read_text(), end="")
+    return doc
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -190,6 +207,16 @@ def main(argv: list[str] | None = None) -> int:
     study.add_argument(
         "--engine", choices=ENGINES, default=None, help="the rig's engine (default: the spec's)"
     )
+    sessions = sub.add_parser(
+        "sessions",
+        help="K models per training-data level, each from its own session, on the same pairs",
+    )
+    sessions.add_argument("--out", type=Path, required=True, help="output directory")
+    sessions.add_argument("--sessions", type=int, default=5, help="sessions per level (5)")
+    sessions.add_argument("--episodes", type=int, default=None, help="pairs per model (spec's)")
+    sessions.add_argument("--seed", type=int, default=1)
+    sessions.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
+    sessions.add_argument("--spec", type=Path, default=None, help="YAML/JSON study spec")
     report = sub.add_parser("report", help="write docs/results.md from the outputs above")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
@@ -199,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         type=Path,
         default=None,
         help="a folder with paper/, sweep/ and study/ run with --engine mujoco (optional)",
+    )
+    report.add_argument(
+        "--sessions", type=Path, default=None, help="output of `sessions` (optional)"
     )
     report.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = parser.parse_args(argv)
@@ -219,6 +249,10 @@ def main(argv: list[str] | None = None) -> int:
                 args.scheduler,
                 args.engine,
             )
+        elif args.command == "sessions":
+            if args.episodes is not None and args.episodes < 1:
+                parser.error("--episodes must be at least 1")
+            run_sessions(args.out, args.spec, args.episodes, args.sessions, args.seed, args.jobs)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
@@ -226,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from .report import write_report
 
-            write_report(args.paper, args.sweep, args.out, args.study, args.mujoco)
+            write_report(args.paper, args.sweep, args.out, args.study, args.mujoco, args.sessions)
     except (ModelFileError, OSError, ValueError) as error:
         print(f"leveling-experiment: {error}", file=sys.stderr)
         return 1

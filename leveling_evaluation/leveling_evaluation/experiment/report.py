@@ -51,9 +51,11 @@ def write_report(
     out: Path,
     study_dir: Path | None = None,
     mujoco_dir: Path | None = None,
+    sessions_dir: Path | None = None,
 ) -> None:
     """docs/results.md; ``mujoco_dir`` (optional) holds paper/, sweep/ and study/ of the same
-    commands on the MuJoCo engine, shown beside these."""
+    commands on the MuJoCo engine, shown beside these; ``sessions_dir`` (optional) the output
+    of `leveling-experiment sessions`."""
     paper = json.loads((paper_dir / "results.json").read_text())
     study = json.loads((study_dir / "results.json").read_text()) if study_dir else None
     sweep = json.loads((sweep_dir / "results.json").read_text())
@@ -166,6 +168,8 @@ def write_report(
     ]
     if study is not None:
         lines += _study_section(study)
+    if sessions_dir is not None:
+        lines += _sessions_section(sessions_dir)
     if mujoco_dir is not None:
         lines += _engines_section(paper, sweep, study, mujoco_dir)
     model = load_model(DEFAULT_MODEL_PATH) if DEFAULT_MODEL_PATH.exists() else None
@@ -338,6 +342,24 @@ def _protocol_variation(study: dict) -> list[str]:
         f"{100 * p['share_below_1']:.0f} % of them have the T2FNN tighter. The full condition "
         f"gives {fmt_ci(nominal['std_ratio'])} ({nominal['verdict']}). A single 5-run "
         "protocol, the paper's design, cannot tell ratios within that range apart.",
+        "",
+    ]
+
+
+def _sessions_section(sessions_dir: Path) -> list[str]:
+    """The training-data levels with several trained models each (`sessions`)."""
+    doc = _load(sessions_dir)
+    return [
+        "### From one training session to the next",
+        "",
+        f"`leveling-experiment sessions`: each operator tolerance again, with {doc['sessions']} "
+        "models, each trained from a simulated session of its own "
+        f"({doc['training_adjustments']} adjustments), each run on the same {doc['pairs']} "
+        "pairs of that level; session 0 is the study's model. Where the sessions' intervals do "
+        "not overlap, a verdict of the training-data factor describes the session, not the "
+        f"tolerance ({doc['last_run']['wall_s']:.0f} s on {doc['last_run']['where']}):",
+        "",
+        *(sessions_dir / "results.md").read_text().splitlines(),
         "",
     ]
 

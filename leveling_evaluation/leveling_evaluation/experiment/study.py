@@ -36,13 +36,13 @@ from .study_spec import (
     NOMINAL,
     PROTOCOL_STREAM,
     TRAINING_FIELD,
-    TRAINING_STREAM,
     Condition,
     StudySpec,
     code_fingerprint,
     default_value,
     pair_specs,
     seed_sequence,
+    training_seed,
 )
 from .training_noise import train_operator_model
 
@@ -203,7 +203,8 @@ def summarise(
     }
 
 
-def _concat(parts: list[BatchResult]) -> BatchResult:
+def concat_results(parts: list[BatchResult]) -> BatchResult:
+    """One condition's batches as one result, in order."""
     for p in parts[1:]:
         if not np.array_equal(p.t_s, parts[0].t_s):
             raise ValueError("batches of one condition came back with different sample times")
@@ -243,11 +244,10 @@ def _train_models(
         if sidecar.exists():
             info[c.label] = json.loads(sidecar.read_text())
         elif c in todo:
-            session_seed = int(seed_sequence(seed, c, TRAINING_STREAM).generate_state(1)[0])
             job = (
                 train_operator_model,
                 c.level,
-                session_seed,
+                training_seed(seed, c),
                 str(path),
                 spec.training_adjustments,
                 spec.training_stretch_adjustments,
@@ -261,9 +261,11 @@ def _train_models(
     return info
 
 
-def _submit(
+def submit_pairs(
     pool: Any, simulate: Simulate, spec: StudySpec, c: Condition, seed: int, model_path: str
 ) -> list[Any]:
+    """The futures of a condition's pairs, in batches of ``batch_pairs``, run by the model
+    at ``model_path`` where the condition's episodes use one ("": the shipped model)."""
     pairs = [pair_specs(spec, c, seed, i, model_path) for i in range(spec.episodes)]
     return [
         pool.submit(simulate, [e for pair in pairs[a : a + spec.batch_pairs] for e in pair])
@@ -297,7 +299,7 @@ def run_study(
     with executor(jobs, scheduler) as pool:
         models = _train_models(pool, out, spec, seed, training, todo)
         futures = {
-            c.slug: _submit(
+            c.slug: submit_pairs(
                 pool,
                 simulate,
                 spec,
@@ -316,7 +318,7 @@ def run_study(
                     done += parts[-1].settle_s.size
                     progress("study", done, total, start)
                 began = time.monotonic()
-                record = summarise(c, _concat(parts), spec, seed)
+                record = summarise(c, concat_results(parts), spec, seed)
                 write_json(
                     files[c.slug], {"condition": record, "summary_s": time.monotonic() - began}
                 )

@@ -289,14 +289,10 @@ def parse_spec(doc: dict) -> StudySpec:
         training_adjustments=_positive_int(doc, "training_adjustments"),
         factors=tuple(factors),
         engine=_engine(doc.get("engine", "native")),
-        training_stretch_adjustments=_stretch(doc.get("training_stretch_adjustments", 10)),
+        training_stretch_adjustments=_positive_int(
+            {"training_stretch_adjustments": 10, **doc}, "training_stretch_adjustments", 0
+        ),
     )
-
-
-def _stretch(value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise StudySpecError(f"training_stretch_adjustments must be an integer >= 0, got {value!r}")
-    return value
 
 
 def _engine(value: object) -> str:
@@ -324,6 +320,13 @@ def seed_sequence(
     """The random stream keyed by (study seed, field, level, stream, index) only."""
     key = (_crc(condition.field), _crc(condition.label), stream, *index)
     return np.random.SeedSequence(seed, spawn_key=key)
+
+
+def training_seed(seed: int, condition: Condition, session: int = 0) -> int:
+    """The seed of a training level's simulated session: session 0 is the study's model,
+    further ones (`leveling-experiment sessions`) draw from the same stream, indexed."""
+    index = (session,) if session else ()
+    return int(seed_sequence(seed, condition, TRAINING_STREAM, *index).generate_state(1)[0])
 
 
 def _draw(value: object, default: object, rng: np.random.Generator) -> object:
