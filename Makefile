@@ -46,10 +46,11 @@ bench: venv
 soak: venv
 	$(PY) -m tests.soak $(SOAK_ARGS)
 
-# The paper's protocol, the payload sweep, the powered study and docs/results.md, on the
-# native engine and again on MuJoCo (the protocol, the sweep and four study conditions). The
-# studies resume from out/ (docs/study.md); a change of the simulating code or the model
-# reruns them whole. About 15 minutes native and 70 on MuJoCo, on 2 cores.
+# The paper's protocol, the payload sweep, the powered study, the training-data levels with
+# five trained models each (sessions) and docs/results.md, on the native engine and again on
+# MuJoCo (the protocol, the sweep and four study conditions). The studies resume from out/
+# (docs/study.md); a change of the simulating code or the model reruns them whole. About 10
+# minutes native, 7 for the sessions and 33 on MuJoCo, on 2 cores.
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper

@@ -482,6 +482,15 @@ def test_a_small_real_study_from_the_command_line(tmp_path: Path) -> None:
     ).read_text()
 
 
+def test_the_t_interval_over_a_few_estimates() -> None:
+    # Three values: mean 2, SD 1, half-width t(0.975, 2) / sqrt(3) = 4.303 / 1.732.
+    got = stats.t_interval(np.array([1.0, 2.0, 3.0]))
+    assert got["estimate"] == 2.0
+    assert got["ci95"] == pytest.approx([2.0 - 4.303 / math.sqrt(3), 2.0 + 4.303 / math.sqrt(3)])
+    with pytest.raises(ValueError, match="2 to 11"):
+        stats.t_interval(np.array([1.0]))
+
+
 def test_sessions_run_the_studys_model_first_then_models_of_their_own(tmp_path: Path) -> None:
     """`leveling-experiment sessions`: session 0 is the study's own model and record; the
     others come from sessions of their own, on the same pairs; the report shows them."""
@@ -513,7 +522,9 @@ def test_sessions_run_the_studys_model_first_then_models_of_their_own(tmp_path: 
     section = "\n".join(_sessions_section(tmp_path / "sessions"))
     assert "From one training session to the next" in section
     assert "| 0.1-0.3 | 1 |" in section and "2 sessions, ratios" in section
-    with pytest.raises(ValueError, match="at least 2"):
+    estimates = [first["std_ratio"]["estimate"], second["std_ratio"]["estimate"]]
+    assert level["across_sessions"]["estimate"] == pytest.approx(np.mean(estimates))
+    with pytest.raises(ValueError, match="2 to 11"):
         run_sessions(tmp_path / "x", spec, sessions=1)
     with pytest.raises(ValueError, match="no operator_tolerance_deg levels"):
         run_sessions(tmp_path / "x", small_spec(), sessions=2)

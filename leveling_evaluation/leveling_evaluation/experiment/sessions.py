@@ -13,9 +13,13 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+from typing import cast
+
+import numpy as np
 
 from leveling_evaluation import episodes
 
+from . import stats
 from .plots import fmt_ci
 from .study import concat_results, executor, submit_pairs, summarise, write_json
 from .study_spec import TRAINING_FIELD, StudySpec, training_seed
@@ -31,8 +35,8 @@ def run_sessions(
     Raises:
         ValueError: fewer than two sessions, or the spec has no training-data levels.
     """
-    if sessions < 2:
-        raise ValueError(f"--sessions must be at least 2, got {sessions}")
+    if not 2 <= sessions <= 11:
+        raise ValueError(f"--sessions must be 2 to 11 (a t interval over them), got {sessions}")
     levels = [c for c in spec.conditions() if c.field == TRAINING_FIELD]
     if not levels:
         raise ValueError(f"the spec has no {TRAINING_FIELD} levels")
@@ -65,6 +69,7 @@ def run_sessions(
             )
             for c, k in keys
         }
+    ratios = {key: cast(stats.Interval, r["std_ratio"])["estimate"] for key, r in records.items()}
     doc = {
         "seed": seed,
         "sessions": sessions,
@@ -78,6 +83,10 @@ def run_sessions(
                     {"session": k, "model": models[c.label, k], **records[c.label, k]}
                     for k in range(sessions)
                 ],
+                # The expected ratio of a model trained at this tolerance, on these pairs.
+                "across_sessions": stats.t_interval(
+                    np.array([ratios[c.label, k] for k in range(sessions)])
+                ),
             }
             for c in levels
         ],
@@ -108,9 +117,18 @@ def markdown_table(doc: dict) -> list[str]:
                 f"| {level['level']} | {s['session']} | {s['model']['pairs']} "
                 f"| {s['model']['pair_noise_rms_mm']:.1f} | {fmt_ci(ratio, 3)} | {s['verdict']} |"
             )
+        across = level["across_sessions"]
         spans.append(
             f"- {level['level']} deg: {len(estimates)} sessions, ratios "
-            f"{min(estimates):.3f} to {max(estimates):.3f}"
+            f"{min(estimates):.3f} to {max(estimates):.3f}; their mean {fmt_ci(across, 3)}: "
+            f"{stats.verdict(across['ci95'])}"
         )
     pairs = doc["pairs"]
-    return [*lines, "", f"Each session's ratio over the same {pairs} pairs:", *spans]
+    return [
+        *lines,
+        "",
+        f"Each session's ratio over the same {pairs} pairs, and their mean with its 95 % "
+        "Student t interval over the sessions (how a model trained at that tolerance "
+        "compares, whichever session it came from):",
+        *spans,
+    ]

@@ -19,6 +19,8 @@ from typing import TypedDict
 import numpy as np
 
 Z95 = 1.959963984540054  # standard normal quantile of 0.975
+# Student's t quantiles of 0.975 for 1..10 degrees of freedom (tables): few sessions.
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
 VERDICTS = ("T2FNN more consistent", "T2FNN less consistent", "indistinguishable")
 
 
@@ -103,6 +105,20 @@ def interval(estimate: float, replicates: np.ndarray) -> Interval:
     finite = replicates[np.isfinite(replicates)]
     lo, hi = np.percentile(finite, [2.5, 97.5]) if finite.size else (math.nan, math.nan)
     return {"estimate": float(estimate), "ci95": [float(lo), float(hi)]}
+
+
+def t_interval(values: np.ndarray) -> Interval:
+    """The mean of a few independent estimates with its 95 % Student t interval.
+
+    Raises:
+        ValueError: fewer than 2 or more than 11 values (the table's range).
+    """
+    n = len(values)
+    if not 2 <= n <= len(_T975) + 1:
+        raise ValueError(f"a t interval here takes 2 to {len(_T975) + 1} values, got {n}")
+    mean = float(np.mean(values))
+    half = _T975[n - 2] * float(np.std(values, ddof=1)) / math.sqrt(n)
+    return {"estimate": mean, "ci95": [mean - half, mean + half]}
 
 
 def ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
