@@ -5,7 +5,9 @@ that model, not the variation from one simulated session to the next (docs/study
 each tolerance level of a spec gets K models, each trained from a session of its own, and
 each model runs the study's pairs of that level (the same payloads, starts, noise): the
 spread of the K ratios is the session-to-session variation the study's interval leaves
-out. Session 0 is the study's own (the same seed), so its row is the study's record.
+out, and their mean with a Student t interval over the sessions says how a model trained
+at that tolerance compares, whichever session it came from. Session 0 is the study's own
+(the same seed), so its row is the study's record.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ def run_sessions(
     DIR/results.json and DIR/results.md and returns the document.
 
     Raises:
-        ValueError: fewer than two sessions, or the spec has no training-data levels.
+        ValueError: not 2 to 11 sessions, or the spec has no training-data levels.
     """
     if not 2 <= sessions <= 11:
         raise ValueError(f"--sessions must be 2 to 11 (a t interval over them), got {sessions}")
