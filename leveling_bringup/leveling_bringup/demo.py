@@ -39,6 +39,7 @@ import numpy as np
 
 from cable_rig_sim.engines import ENGINES
 from leveling_bringup import launch_file
+from leveling_common import interface as wire
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from leveling_evaluation.lockstep import settling_time_s
 from leveling_training.train import PAPER_START_ANGLES_DEG
@@ -468,9 +469,10 @@ def _supervise(args: argparse.Namespace, rigs: list[Rig], stop: _Stop, stamp: st
             regex = rig.plan.variables["record_regex"]
             rig.recorder = Recorder(rec_node, rig.writer, regex=regex)
             executor.add_node(rec_node)
-        # 1. Wait until every controller hears its sensor and its rig (its diagnostics say so).
+        # 1. Wait until every controller hears its sensor and its rig (its diagnostics say so)
+        # and every recorder has the rig's streams (a later subscription misses the start).
         deadline = time.monotonic() + 30.0
-        while not all(_connected(rig.series) for rig in rigs):
+        while not all(_connected(rig.series) and _recording(rig) for rig in rigs):
             if stop.requested or dead() or time.monotonic() > deadline:
                 talk = cross_talk(observers[0], rigs) if len(rigs) > 1 and not dead() else []
                 why = "".join(f"\ncross-talk: {line}" for line in talk)
@@ -559,6 +561,15 @@ def cross_talk(node: Any, rigs: list[Rig]) -> list[str]:
 def _connected(series: Series) -> bool:
     v = series.controller_values
     return int(v.get("samples_received", 0)) > 0 and int(v.get("joint_states_received", 0)) > 0
+
+
+def _recording(rig: Rig) -> bool:
+    """Whether the set's recorder (if any) has subscribed to the rig's own streams."""
+    if rig.recorder is None:
+        return True
+    streams = (wire.TRUE_INCLINATION, wire.JOINT_STATES, wire.INCLINATION)
+    wanted = {wire.resolve(name, rig.namespace or "/") for name in streams}
+    return wanted <= set(rig.recorder.recorded_topics)
 
 
 def _abort(stop: _Stop, dead: Child | None, why: str) -> int:
