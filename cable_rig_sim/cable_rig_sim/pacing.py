@@ -20,6 +20,12 @@ MAX_DEBT_S = 0.1  # a tick catches up at most this much wall time's steps; older
 MAX_TICK_STEPS = 100  # and at most this many (tens of ms): the node answers in between
 
 
+def _checked_factor(factor: float) -> float:
+    if not (math.isfinite(factor) and factor > 0):
+        raise ValueError(f"real-time factor must be a number > 0, got {factor}")
+    return factor
+
+
 class StepPacer:
     """Physics steps due at each wall-clock tick for ``factor`` x real time, steps of dt_s.
 
@@ -38,9 +44,7 @@ class StepPacer:
 
     def restart(self, factor: float) -> None:
         """A new factor: the pace starts again at the next tick."""
-        if not (math.isfinite(factor) and factor > 0):
-            raise ValueError(f"real-time factor must be a number > 0, got {factor}")
-        self.factor = factor
+        self.factor = _checked_factor(factor)
         self.period_s = max(self.dt_s / factor, MIN_TICK_S)
         self.max_steps = min(max(1, math.floor(MAX_DEBT_S * factor / self.dt_s)), MAX_TICK_STEPS)
         self._start_s: float | None = None
@@ -72,9 +76,7 @@ class PaceMeter:
 
     def restart(self, requested: float) -> None:
         """A new request (or a jump of simulated time): forget the old estimate."""
-        if not (math.isfinite(requested) and requested > 0):
-            raise ValueError(f"requested factor must be a number > 0, got {requested}")
-        self.requested = requested
+        self.requested = _checked_factor(requested)
         self.achieved: float | None = None  # None until one window is complete
         self._start: tuple[float, float] | None = None  # (wall_s, sim_s) at the window's start
 
