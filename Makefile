@@ -48,7 +48,8 @@ soak: venv
 
 # The paper's protocol, the payload sweep, the powered study, the training-data levels with
 # five trained models each (sessions) and docs/results.md, on the native engine and again on
-# MuJoCo (the protocol, the sweep and four study conditions). The studies resume from out/
+# MuJoCo (the protocol, the sweep, four study conditions and the nominal pairs on both engines
+# with static sensing: engine-gap). The studies resume from out/
 # (docs/study.md); a change of the simulating code or the model reruns them whole. About 10
 # minutes native, 7 for the sessions and 33 on MuJoCo, on 2 cores.
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
@@ -61,6 +62,7 @@ results: venv
 	$(VENV)/bin/leveling-experiment sweep --engine mujoco --out out/mujoco/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --spec $(MUJOCO_STUDY) \
 		--out out/mujoco/study
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment engine-gap --out out/mujoco/engine_gap
 	$(VENV)/bin/leveling-experiment report --paper out/paper --sweep out/sweep --study out/study \
 		--mujoco out/mujoco --sessions out/sessions --out docs/results.md
 

@@ -35,9 +35,10 @@ from cable_rig_sim.scene import RigScene
 # linear velocity of the body origin in world axes (2, 3, 4), angular in body axes (5, 6, 7).
 _TRANS = slice(2, 5)
 _ROT = slice(5, 8)
-# Off inside a step: the sensors (read after it) and the constraint solver (the model has no
-# contacts, limits or equalities).
-_SKIPPED_IN_STEPS = mujoco.mjtDisableBit.mjDSBL_SENSOR | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+# Off inside a step: the sensors (read in a substep's last MuJoCo step only) and the
+# constraint solver (the model has no contacts, limits or equalities).
+_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_SKIPPED_IN_STEPS = _SENSORS | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
 
 
 def _quat_wxyz(rotvec: np.ndarray) -> np.ndarray:
@@ -465,25 +466,38 @@ class MujocoRig:
 
     def _advance(self, slider_start_m: np.ndarray, h_s: float) -> None:
         """MuJoCo over one units' substep of h_s, the sliders going from slider_start_m to
-        where the units have just put them."""
+        where the units have just put them.
+
+        The accelerometer is read in the substep's last MuJoCo step, at the state and slider
+        positions whose forces that step integrates, and `_finish` keeps that reading. Read
+        after the step instead (the state reached, the sliders at their end), it disagreed
+        with the table's motion while a slider moved: with the legs this stiff, the step's
+        half-step lag of the state behind the driven sliders is a leg force of about
+        k v h / 2, which read 0.11 deg at full unit speed (0.06 deg at half the step, so
+        an error of the discretisation, not physics; docs/rig.md "Two engines").
+        """
         m, d = self.model, self.data
         n_mj = mujoco_model.steps_per_substep(self.params, h_s)
         m.opt.timestep = h_s / n_mj
         self._gust()
         taut = d.ten_length[self._legs] > self._leg_rest_m
         m.tendon_damping[self._legs] = self._leg_damping * taut  # tension only
-        # Sensors are read once, after the step (`_finish`); none in between.
         m.opt.disableflags |= _SKIPPED_IN_STEPS
         try:
             move = self._slider - slider_start_m
             if not move.any():
-                mujoco.mj_step(m, d, nstep=n_mj)
+                if n_mj > 1:
+                    mujoco.mj_step(m, d, nstep=n_mj - 1)
+                m.opt.disableflags &= ~_SENSORS
+                mujoco.mj_step(m, d)
                 return
             # The sliders move linearly over the substep: each MuJoCo step sees its midpoint.
             frac = (np.arange(n_mj) + 0.5) / n_mj
             path = slider_start_m + frac[:, None] * move
-            for pos in path[:, :, None] * self._slider_dirs:  # (n_mj, 2, 3)
+            for k, pos in enumerate(path[:, :, None] * self._slider_dirs):  # (n_mj, 2, 3)
                 self._place_sliders(pos)
+                if k == n_mj - 1:
+                    m.opt.disableflags &= ~_SENSORS
                 mujoco.mj_step(m, d)
             self._place_sliders(self._slider[:, None] * self._slider_dirs)
         finally:
@@ -491,7 +505,12 @@ class MujocoRig:
 
     def _finish(self, dt_s: float) -> None:
         self._time_s += dt_s
-        mujoco.mj_forward(self.model, self.data)  # outputs of the state reached
+        # Outputs of the state reached, but the sensors as the last step read them.
+        self.model.opt.disableflags |= _SENSORS
+        try:
+            mujoco.mj_forward(self.model, self.data)
+        finally:
+            self.model.opt.disableflags &= ~_SENSORS
 
     def _gust(self) -> None:
         """Random horizontal force on the load's centre of gravity, held over a substep."""

@@ -90,6 +90,28 @@ def rocking_reading_ratio(make: Callable[[RigParams], Rig]) -> float:
     return float(amp[1] / amp[0])
 
 
+def reading_error_m_s2(make: Callable[[RigParams], Rig]) -> np.ndarray:
+    """The accelerometer's reading less the specific force of the mount's own motion, on
+    the tilt's axes (K, 2), while both units move at full speed from the paper's first
+    start (the 0.2 s after each start of motion left out; second differences of the drawn
+    mount, the body origin, taken into the body frame)."""
+    p = RigParams(initial_tilt_deg=PAPER_START_DEG)
+    rig = make(p)
+    rig.command([0.02, -0.01])  # unit x moves for 2 s, unit y for 1 s
+    dt_s = p.physics_dt_s
+    mounts, rotations, readings = [], [], []
+    for _ in range(150):
+        rig.step(dt_s)
+        scene = rig.scene()
+        mounts.append(scene.origin_m)
+        rotations.append(scene.rotation)
+        readings.append(rig.specific_force_m_s2)
+    x, rot = np.array(mounts), np.array(rotations)
+    accel = (x[2:] - 2.0 * x[1:-1] + x[:-2]) / dt_s**2 + [0.0, 0.0, p.gravity_m_s2]
+    kinematic = np.einsum("kji,kj->ki", rot[1:-1], accel)
+    return (np.array(readings)[1:-1] - kinematic)[20:, :2]
+
+
 # Far out in the stroke on one unit only: the pairs differ by u_x^2 / (2 L0) = 5 mm, more
 # than the legs' stretch under the load (about 1 mm), so a leg goes slack.
 SLACK_CASE = RigParams(initial_tilt_deg=(-6.0, 3.0))
@@ -109,6 +131,7 @@ class Figures:
     slack_tension_n: tuple[float, float, float, float]
     modes_hz: tuple[float, float, float, float]
     rocking_ratio: float
+    reading_error_deg: tuple[float, float]  # mean while the units move, per tilt axis
 
 
 def figures(engine: str) -> Figures:
@@ -134,6 +157,9 @@ def figures(engine: str) -> Figures:
         slack_tension_n=tuple(tension),  # type: ignore[arg-type]
         modes_hz=tuple(make(RigParams()).mode_frequencies_hz),  # type: ignore[arg-type]
         rocking_ratio=rocking_reading_ratio(make),
+        reading_error_deg=tuple(  # type: ignore[arg-type]
+            np.degrees(reading_error_m_s2(make).mean(axis=0) / RigParams().gravity_m_s2)
+        ),
     )
 
 
@@ -185,6 +211,11 @@ def table() -> str:
         )
     rows.append(
         f"| accelerometer angle / true tilt in rocking | {nat.rocking_ratio:.2f} | {mj.rocking_ratio:.2f} | {_pct(mj.rocking_ratio, nat.rocking_ratio)} | ~3 |"
+    )
+    rows.append(
+        "| accelerometer angle less the mount's motion, units moving (deg) | "
+        f"({nat.reading_error_deg[0]:+.4f}, {nat.reading_error_deg[1]:+.4f}) | "
+        f"({mj.reading_error_deg[0]:+.4f}, {mj.reading_error_deg[1]:+.4f}) | | 0 |"
     )
     a, b = step_response_deg(CableRig), step_response_deg(MujocoRig)
     rms = float(np.sqrt(np.mean((a - b) ** 2)))

@@ -88,6 +88,16 @@ def test_true_tilt_after_a_20_mm_move_agrees() -> None:
     assert rms_deg < 0.02
 
 
+@pytest.mark.parametrize("engine", [CableRig, MujocoRig])
+def test_the_accelerometer_reads_the_mounts_motion_while_the_units_move(engine: type) -> None:
+    """Each engine's accelerometer equals the specific force of its mount's own motion
+    while both units move at full speed. MuJoCo's reading taken after its steps was up to
+    0.038 m/s^2 (0.2 deg) off on average here: the engine gap of docs/rig.md."""
+    error = crossval.reading_error_m_s2(engine)
+    assert np.abs(error.mean(axis=0)).max() < 0.002  # m/s^2: 0.012 deg
+    assert np.abs(error).max() < 0.01
+
+
 def test_a_payload_change_keeps_the_motion_and_a_copy_runs_on_its_own() -> None:
     rig = MujocoRig(RigParams(initial_tilt_deg=(5.8, 2.7)))
     rig.command([-0.028, -0.061])

@@ -168,6 +168,17 @@ def run_sessions(
     return doc
 
 
+def run_engine_gap(
+    out: Path, spec_path: Path | None, episodes: int | None, seed: int, jobs: int | None
+) -> dict[str, object]:
+    from .engine_gap import run_engine_gap as run
+    from .study_spec import load_spec
+
+    doc = run(out, load_spec(spec_path, episodes), seed, jobs)
+    print((out / "results.md").read_text(), end="")
+    return doc
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="leveling-experiment", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -217,6 +228,15 @@ def main(argv: list[str] | None = None) -> int:
     sessions.add_argument("--seed", type=int, default=1)
     sessions.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
     sessions.add_argument("--spec", type=Path, default=None, help="YAML/JSON study spec")
+    gap = sub.add_parser(
+        "engine-gap",
+        help="the nominal pairs on both engines, with accelerometer or static sensing",
+    )
+    gap.add_argument("--out", type=Path, required=True, help="output directory")
+    gap.add_argument("--episodes", type=int, default=None, help="pairs (spec's: 1000)")
+    gap.add_argument("--seed", type=int, default=1)
+    gap.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
+    gap.add_argument("--spec", type=Path, default=None, help="YAML/JSON study spec")
     report = sub.add_parser("report", help="write docs/results.md from the outputs above")
     report.add_argument("--paper", type=Path, required=True)
     report.add_argument("--sweep", type=Path, required=True)
@@ -253,6 +273,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.episodes is not None and args.episodes < 1:
                 parser.error("--episodes must be at least 1")
             run_sessions(args.out, args.spec, args.episodes, args.sessions, args.seed, args.jobs)
+        elif args.command == "engine-gap":
+            if args.episodes is not None and args.episodes < 1:
+                parser.error("--episodes must be at least 1")
+            run_engine_gap(args.out, args.spec, args.episodes, args.seed, args.jobs)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")
