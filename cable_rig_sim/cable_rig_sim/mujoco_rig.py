@@ -468,13 +468,13 @@ class MujocoRig:
         """MuJoCo over one units' substep of h_s, the sliders going from slider_start_m to
         where the units have just put them.
 
-        The accelerometer is read in the substep's last MuJoCo step, at the state and slider
-        positions whose forces that step integrates, and `_finish` keeps that reading. Read
-        after the step instead (the state reached, the sliders at their end), it disagreed
-        with the table's motion while a slider moved: with the legs this stiff, the step's
-        half-step lag of the state behind the driven sliders is a leg force of about
-        k v h / 2, which read 0.11 deg at full unit speed (0.06 deg at half the step, so
-        an error of the discretisation, not physics; docs/rig.md "Two engines").
+        The accelerometer is read in the substep's last MuJoCo step (0.3 ms before the
+        state reached), at the state and slider positions whose forces that step integrates.
+        Read after the step instead, with the sliders where the units put them, it was off
+        the table's own motion while a slider moved, by about 0.019 m/s^2 (0.11 deg) at full
+        unit speed: the stiff legs turn the integrator's small lag behind the driven sliders
+        into a leg force. Halving the step halved it, so it was the discretisation's, not
+        the physics' (docs/rig.md "Two engines").
         """
         m, d = self.model, self.data
         n_mj = mujoco_model.steps_per_substep(self.params, h_s)
@@ -587,7 +587,8 @@ class MujocoRig:
 
     @property
     def specific_force_m_s2(self) -> np.ndarray:
-        """MuJoCo's accelerometer at the mount: specific force a - g in the body frame."""
+        """MuJoCo's accelerometer at the mount: specific force a - g in the body frame, as
+        the last MuJoCo step read it (`_advance`)."""
         f: np.ndarray = self.data.sensordata[self._accel : self._accel + 3].copy()
         return f
 

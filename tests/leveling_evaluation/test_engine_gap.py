@@ -15,6 +15,7 @@ from angle_sensor_sim.model import InclinometerBatch
 from cable_rig_sim.params import RigParams
 from leveling_evaluation.episodes import BatchResult
 from leveling_evaluation.experiment import engine_gap, main, study
+from leveling_evaluation.experiment.report import _engine_gap_section
 from leveling_evaluation.experiment.study_spec import load_spec, pair_specs
 
 from .test_study import small_spec
@@ -87,6 +88,9 @@ def test_differences_between_plants_against_known_answers() -> None:
         record = doc["plants"][f"{engine}, {sensing}"]
         assert record == study.summarise(nominal, result, spec, 3)
     assert len(doc["differences"]) == 4
+    section = "\n".join(_engine_gap_section(doc))  # docs/results.md's paragraph
+    assert "0.000] with the accelerometer (within noise)" in section
+    assert "| native, static - native, accelerometer |" in section
 
 
 def test_the_accelerometer_plant_is_the_studys_closed_loop(tmp_path: Path) -> None:

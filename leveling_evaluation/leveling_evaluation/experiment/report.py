@@ -246,7 +246,39 @@ def _engines_section(paper: dict, sweep: dict, study: dict | None, mujoco_dir: P
     lines.append("")
     if mj_study is not None:
         lines += _engines_study(study, mj_study)
+    if (mujoco_dir / "engine_gap").exists():
+        lines += _engine_gap_section(_load(mujoco_dir / "engine_gap"))
     return lines
+
+
+def _engine_gap_section(gap: dict) -> list[str]:
+    """`leveling-experiment engine-gap`: the nominal pairs with accelerometer and with
+    static sensing on both engines, and what the differences between plants say."""
+    from .engine_gap import markdown
+
+    diff = gap["differences"]
+
+    def within_noise(key: str) -> str:
+        lo, hi = diff[key]["std_ratio"]["ci95"]
+        return "within noise" if lo <= 0.0 <= hi else "resolved"
+
+    accel = "mujoco, accelerometer - native, accelerometer"
+    static = "mujoco, static - native, static"
+    return [
+        "**Where the engines part** (`leveling-experiment engine-gap`): the nominal "
+        "condition's pairs on four plants, each engine with its inclinometers fed by its own "
+        "accelerometer (as in the study) or by the quasi-static specific force g up(theta) "
+        "of the true tilt, which leaves out every acceleration of the table (rocking, sway, "
+        "the legs' bounce) and keeps the sensor model. Differences are MuJoCo less native, "
+        "or static less accelerometer, with paired bootstrap intervals over the same pairs.",
+        "",
+        *markdown(gap),
+        "",
+        f"Between the engines the T2/T1 ratio differs by {fmt_ci(diff[accel]['std_ratio'], 3)} "
+        f"with the accelerometer ({within_noise(accel)}) and by "
+        f"{fmt_ci(diff[static]['std_ratio'], 3)} with static sensing ({within_noise(static)}).",
+        "",
+    ]
 
 
 def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
