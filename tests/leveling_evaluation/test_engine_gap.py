@@ -112,3 +112,38 @@ def test_the_accelerometer_plant_is_the_studys_closed_loop(tmp_path: Path) -> No
     for engine, sensing in engine_gap.PLANTS:
         assert f"| {engine}, {sensing} |" in table
     assert "| mujoco, static - native, static |" in table
+
+
+def _condition(ratio: float, lo: float, hi: float, verdict: str) -> dict:
+    return {
+        "factor": "nominal",
+        "field": "",
+        "level": "nominal",
+        "n_pairs": 1000,
+        "std_ratio": {"estimate": ratio, "ci95": [lo, hi]},
+        "verdict": verdict,
+        "settle_diff_s": {"estimate": 0.0, "ci95": [0.0, 0.0]},
+        "success": {"t2fnn": 1.0, "t1fnn": 1.0},
+    }
+
+
+@pytest.mark.parametrize(
+    ("mujoco", "says"),
+    [
+        ((1.014, 1.002, 1.025, "T2FNN less consistent"), "a weak one"),
+        ((0.968, 0.954, 0.981, "T2FNN more consistent"), "depend on the plant model"),
+        ((1.004, 0.994, 1.015, "indistinguishable"), "do not depend on the plant model"),
+    ],
+)
+def test_the_report_reads_the_engines_verdicts_by_their_intervals(
+    mujoco: tuple[float, float, float, str], says: str
+) -> None:
+    """Intervals that overlap with verdicts that differ: weak; apart: the plant matters."""
+    from leveling_evaluation.experiment.report import _engines_study
+
+    native = {"conditions": [_condition(1.005, 0.993, 1.016, "indistinguishable")]}
+    mj = {"episodes": 1000, "seed": 1, "conditions": [_condition(*mujoco)]}
+    text = "\n".join(_engines_study(native, mj))
+    assert says in text
+    overlap = "no" if says == "depend on the plant model" else "yes"
+    assert f"| 100.0 % / 100.0 % | {overlap} |" in text

@@ -325,8 +325,14 @@ def _engines_study(study: dict | None, mj_study: dict) -> list[str]:
         + (
             ": the resolved differences between the networks depend on the plant model, so "
             "such a verdict is not a property of the controllers alone."
-            if apart or agree < len(pairs)
-            else ": the verdicts do not depend on the plant model."
+            if apart
+            else (
+                ": no condition differs between the engines beyond noise, and where the "
+                "verdicts differ one interval only just excludes 1 while the other covers "
+                "it, so such a verdict is a weak one."
+                if agree < len(pairs)
+                else ": the verdicts do not depend on the plant model."
+            )
         )
         + " On both engines every ratio of "
         f"these conditions lies between {min(ratios):.3f} and {max(ratios):.3f}, within "
