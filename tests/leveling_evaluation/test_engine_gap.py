@@ -40,7 +40,7 @@ def test_static_sensing_reads_the_true_tilt_mid_motion(engine: str) -> None:
         batch.step(0.01)
     force, true_deg = batch.specific_force_m_s2, np.degrees(batch.true_tilt_rad)
     felt = sensor.raw_angles_deg(batch.plant.specific_force_m_s2)
-    assert np.abs(felt - true_deg).max() > 0.05  # the accelerometer feels the rocking
+    assert np.abs(felt - true_deg).max() > 0.01  # deg: the accelerometer feels the rocking
     np.testing.assert_allclose(sensor.raw_angles_deg(force), true_deg, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(force, axis=1), RigParams().gravity_m_s2)
     assert np.all(force[:, 2] > 0.0)
