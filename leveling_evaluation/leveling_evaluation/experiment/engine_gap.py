@@ -1,9 +1,10 @@
 """`leveling-experiment engine-gap`: where the two engines' nominal verdicts part, and why.
 
 The study's nominal condition runs the same pairs (payloads, starts, noise and gust
-streams: the pair draws do not depend on the engine) on both engines, and their T2/T1 STD
-ratios differ by more than their intervals (docs/results.md "On the second plant"). Here
-those pairs run on four plants, to locate the difference:
+streams: the pair draws do not depend on the engine) on both engines; their T2/T1 STD
+ratios once differed by more than their intervals, which is how MuJoCo's accelerometer
+was found to be read off the table's motion (docs/rig.md "Two engines"). Here those pairs
+run on four plants, to locate such a difference:
 
 - each engine as in the study, its inclinometers fed by its own accelerometer;
 - each engine with its inclinometers fed the quasi-static specific force g up(theta) of
@@ -51,24 +52,15 @@ class StaticSensing:
 
     up(theta) is the body-frame unit vector whose projections on the diagonals e1, e2 are
     sin(theta_y) and sin(theta_x) (the true tilt's definition, docs/rig.md), with a
-    positive normal component: the specific force a level-resting table would show at
-    that attitude.
+    positive normal component: the specific force of a table at rest in that attitude.
     """
 
     def __init__(self, batch: Batch, params: Sequence[RigParams]) -> None:
         self.plant = batch  # the rig batch, whose accelerometers go unread
-        axes = [diagonals(p) for p in params]
-        self._e1 = np.array([e1 for e1, _ in axes])  # (N, 3)
-        self._e2 = np.array([e2 for _, e2 in axes])
+        self._axes = np.array([np.stack(diagonals(p)) for p in params])  # (N, 2, 3): e1, e2
         self._gravity = np.array([p.gravity_m_s2 for p in params])
-        gram = np.stack(
-            [
-                np.stack([np.sum(self._e1 * self._e1, 1), np.sum(self._e1 * self._e2, 1)], -1),
-                np.stack([np.sum(self._e2 * self._e1, 1), np.sum(self._e2 * self._e2, 1)], -1),
-            ],
-            axis=1,
-        )
-        self._inv_gram = np.linalg.inv(gram)  # (N, 2, 2)
+        # The diagonals are not orthogonal: up's in-plane part from its two projections.
+        self._inv_gram = np.linalg.inv(np.einsum("nai,nbi->nab", self._axes, self._axes))
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.plant, name)
@@ -78,7 +70,7 @@ class StaticSensing:
         tilt = self.plant.true_tilt_rad
         sines = np.sin(tilt[:, ::-1])  # [up . e1, up . e2] = [sin theta_y, sin theta_x]
         coef = np.einsum("nij,nj->ni", self._inv_gram, sines)
-        in_plane = coef[:, :1] * self._e1 + coef[:, 1:] * self._e2
+        in_plane = np.einsum("na,nai->ni", coef, self._axes)
         up = in_plane.copy()
         up[:, 2] += np.sqrt(np.maximum(1.0 - np.sum(in_plane**2, axis=1), 0.0))
         force: np.ndarray = self._gravity[:, None] * up
