@@ -93,8 +93,8 @@ def rocking_reading_ratio(make: Callable[[RigParams], Rig]) -> float:
 def reading_error_m_s2(make: Callable[[RigParams], Rig]) -> np.ndarray:
     """The accelerometer's reading less the specific force of the mount's own motion, on
     the tilt's axes (K, 2), while both units move at full speed from the paper's first
-    start (the 0.2 s after each start of motion left out; second differences of the drawn
-    mount, the body origin, taken into the body frame)."""
+    start, from 0.2 s on (second differences of the drawn mount, the body origin, taken
+    into the body frame)."""
     p = RigParams(initial_tilt_deg=PAPER_START_DEG)
     rig = make(p)
     rig.command([0.02, -0.01])  # unit x moves for 2 s, unit y for 1 s
