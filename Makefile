@@ -50,8 +50,8 @@ soak: venv
 # five trained models each (sessions) and docs/results.md, on the native engine and again on
 # MuJoCo (the protocol, the sweep, four study conditions and the nominal pairs on both engines
 # with static sensing: engine-gap). The studies resume from out/
-# (docs/study.md); a change of the simulating code or the model reruns them whole. About 10
-# minutes native, 7 for the sessions and 33 on MuJoCo, on 2 cores.
+# (docs/study.md); a change of the simulating code or the model reruns them whole. About 15
+# minutes native with the sessions, and 60 on MuJoCo, on 2 cores (76 in all, measured).
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
