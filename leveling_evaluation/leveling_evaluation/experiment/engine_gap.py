@@ -21,6 +21,7 @@ pairs serve every plant, as they serve both networks in the study.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import time
 from collections.abc import Sequence
@@ -37,8 +38,8 @@ from leveling_evaluation.episodes import BatchResult, EpisodeSpec
 
 from . import stats
 from .plots import fmt_ci
-from .study import concat_results, executor, summarise, write_json
-from .study_spec import BOOTSTRAP_STREAM, NOMINAL, StudySpec, pair_specs, seed_sequence
+from .study import concat_results, executor, submit_pairs, summarise, write_json
+from .study_spec import BOOTSTRAP_STREAM, NOMINAL, StudySpec, seed_sequence
 
 if TYPE_CHECKING:
     from cable_rig_sim.engines import Batch
@@ -109,27 +110,22 @@ def run_engine_gap(
     out.mkdir(parents=True, exist_ok=True)
     nominal = spec.conditions()[0]
     assert nominal.factor == NOMINAL
-    pairs = [pair_specs(spec, nominal, seed, i) for i in range(spec.episodes)]
     began = time.monotonic()
-    results: dict[tuple[str, str], BatchResult] = {}
     with executor(jobs, None) as pool:
-        futures = {
-            (engine, sensing): [
-                pool.submit(
-                    simulate,
-                    [
-                        dataclasses.replace(e, engine=engine)
-                        for pair in pairs[a : a + spec.batch_pairs]
-                        for e in pair
-                    ],
-                    sensing,
-                )
-                for a in range(0, spec.episodes, spec.batch_pairs)
-            ]
+        futures = {  # the study's own batches of pairs, on each plant
+            (engine, sensing): submit_pairs(
+                pool,
+                functools.partial(simulate, sensing=sensing),
+                dataclasses.replace(spec, engine=engine),
+                nominal,
+                seed,
+                "",
+            )
             for engine, sensing in PLANTS
         }
-        for plant, parts in futures.items():
-            results[plant] = concat_results([f.result() for f in parts])
+        results = {
+            plant: concat_results([f.result() for f in parts]) for plant, parts in futures.items()
+        }
     doc = summarise_gap(results, spec, seed)
     doc["wall_s"] = round(time.monotonic() - began, 1)
     write_json(out / "results.json", doc)
@@ -157,7 +153,7 @@ def summarise_gap(
         reps[plant] = {net: stats.boot_spread(x, boot) for net, x in true.items()}
 
     def ratio(plant: tuple[str, str]) -> tuple[float, np.ndarray]:
-        est = _ratio(spread[plant]["t2fnn"], spread[plant]["t1fnn"])
+        est = stats.scalar_ratio(spread[plant]["t2fnn"], spread[plant]["t1fnn"])
         return est, stats.ratio(reps[plant]["t2fnn"], reps[plant]["t1fnn"])
 
     differences = {}
@@ -166,16 +162,12 @@ def summarise_gap(
         row: dict[str, object] = {"std_ratio": stats.interval(ra - rb, rep_a - rep_b)}
         for net in ("t2fnn", "t1fnn"):
             row[f"std_{net}_rel"] = stats.interval(
-                _ratio(spread[a][net], spread[b][net]) - 1.0,
+                stats.scalar_ratio(spread[a][net], spread[b][net]) - 1.0,
                 stats.ratio(reps[a][net], reps[b][net]) - 1.0,
             )
         row["rms_true_tilt_diff_deg"] = _rms_difference(results[a], results[b])
         differences[f"{_label(*a)} - {_label(*b)}"] = row
     return {"seed": seed, "pairs": n, "plants": records, "differences": differences}
-
-
-def _ratio(num: float, den: float) -> float:
-    return float(stats.ratio(np.array(num), np.array(den)))  # nan for identical runs
 
 
 def _compared() -> list[tuple[tuple[str, str], tuple[str, str]]]:

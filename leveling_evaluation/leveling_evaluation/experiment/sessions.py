@@ -37,8 +37,10 @@ def run_sessions(
     Raises:
         ValueError: not 2 to 11 sessions, or the spec has no training-data levels.
     """
-    if not 2 <= sessions <= 11:
-        raise ValueError(f"--sessions must be 2 to 11 (a t interval over them), got {sessions}")
+    # Checked before any training: the t interval over the sessions takes this many.
+    most = stats.T_INTERVAL_MAX_VALUES
+    if not 2 <= sessions <= most:
+        raise ValueError(f"--sessions must be 2 to {most} (a t interval over them), got {sessions}")
     levels = [c for c in spec.conditions() if c.field == TRAINING_FIELD]
     if not levels:
         raise ValueError(f"the spec has no {TRAINING_FIELD} levels")

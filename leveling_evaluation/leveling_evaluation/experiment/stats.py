@@ -21,6 +21,7 @@ import numpy as np
 Z95 = 1.959963984540054  # standard normal quantile of 0.975
 # Student's t quantiles of 0.975 for 1..10 degrees of freedom (tables): few sessions.
 _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
+T_INTERVAL_MAX_VALUES = len(_T975) + 1  # what `t_interval` takes at most
 VERDICTS = ("T2FNN more consistent", "T2FNN less consistent", "indistinguishable")
 
 
@@ -114,8 +115,8 @@ def t_interval(values: np.ndarray) -> Interval:
         ValueError: fewer than 2 or more than 11 values (the table's range).
     """
     n = len(values)
-    if not 2 <= n <= len(_T975) + 1:
-        raise ValueError(f"a t interval here takes 2 to {len(_T975) + 1} values, got {n}")
+    if not 2 <= n <= T_INTERVAL_MAX_VALUES:
+        raise ValueError(f"a t interval here takes 2 to {T_INTERVAL_MAX_VALUES} values, got {n}")
     mean = float(np.mean(values))
     half = _T975[n - 2] * float(np.std(values, ddof=1)) / math.sqrt(n)
     return {"estimate": mean, "ci95": [mean - half, mean + half]}
@@ -125,6 +126,11 @@ def ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     """num / den with nan where den is 0 (a replicate of identical runs)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+
+
+def scalar_ratio(num: float, den: float) -> float:
+    """`ratio` of two numbers."""
+    return float(ratio(np.array(num), np.array(den)))
 
 
 def verdict(ci95: list[float]) -> str:

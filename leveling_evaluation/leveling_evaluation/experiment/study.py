@@ -106,10 +106,6 @@ def write_json(path: Path, doc: object) -> None:
     os.replace(tmp, path)
 
 
-def _scalar_ratio(num: float, den: float) -> float:
-    return float(stats.ratio(np.array(num), np.array(den)))
-
-
 def protocol_spread(
     true_t2: np.ndarray, true_t1: np.ndarray, strata: np.ndarray, repeats: int, rng
 ) -> dict[str, object] | None:
@@ -163,7 +159,8 @@ def summarise(
         reps = {net: stats.boot_spread(x[net], boot) for net in NETWORKS}
         per_net = {net: stats.interval(est[net], reps[net]) for net in NETWORKS}
         ratio = stats.interval(
-            _scalar_ratio(est["t2fnn"], est["t1fnn"]), stats.ratio(reps["t2fnn"], reps["t1fnn"])
+            stats.scalar_ratio(est["t2fnn"], est["t1fnn"]),
+            stats.ratio(reps["t2fnn"], reps["t1fnn"]),
         )
         return ratio, per_net
 
