@@ -192,16 +192,15 @@ def markdown(doc: dict) -> list[str]:
         f"Nominal condition, {doc['pairs']} pairs, seed {doc['seed']}; 95 % paired bootstrap "
         "intervals.",
         "",
-        "| plant | STD T2FNN (deg) | STD T1FNN (deg) | T2/T1 STD ratio | settling T2 / T1 (s) |",
-        "|---|---|---|---|---|",
+        "| plant | STD T2FNN (deg) | STD T1FNN (deg) | T2/T1 STD ratio | verdict | "
+        "settling T2 - T1 (s) |",
+        "|---|---|---|---|---|---|",
     ]
     for label, r in doc["plants"].items():
         std = r["std_deg"]
-        settle = r["settle_s"]
         lines.append(
-            f"| {label} | {std['t2fnn']['estimate']:.4f} | {std['t1fnn']['estimate']:.4f} | "
-            f"{fmt_ci(r['std_ratio'], 3)} | {settle['t2fnn']['estimate']:.2f} / "
-            f"{settle['t1fnn']['estimate']:.2f} |"
+            f"| {label} | {fmt_ci(std['t2fnn'], 4)} | {fmt_ci(std['t1fnn'], 4)} | "
+            f"{fmt_ci(r['std_ratio'], 3)} | {r['verdict']} | {fmt_ci(r['settle_diff_s'], 3)} |"
         )
     lines += [
         "",
