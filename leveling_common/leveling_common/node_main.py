@@ -34,6 +34,7 @@ import signal
 import socket
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -220,10 +221,7 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
             with stop.waking(node, spinner):
                 spin_until_stopped(spinner, stop)
         finally:
-            spinner.shutdown()
-            _wait_for_callbacks(spinner, CALLBACK_WAIT_S)
-            if node is not None:
-                node.destroy_node()
+            close(spinner, node)
             rclpy.try_shutdown()
     sys.exit(0)
 
@@ -231,18 +229,36 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
 CALLBACK_WAIT_S = 0.5  # of the 1 s a stop may take
 
 
-def _wait_for_callbacks(executor: Executor, timeout_s: float) -> None:
-    """Wait until no callback runs in a worker thread, at most timeout_s.
+def close(executor: Executor, node: Node | None) -> None:
+    """The executor's worker callbacks finish, the executor shuts down, the node goes."""
+    _wait_for_callbacks(executor, CALLBACK_WAIT_S)
+    executor.shutdown()
+    if node is not None:
+        node.destroy_node()
 
-    rclpy 7.1.6's ``Executor.shutdown`` means to wait for running callbacks but never does
-    (it tests ``_is_shutdown`` right after setting it), so a multi-threaded executor's
-    callback could still run, and fail, on a destroyed node ("The following exception was
-    never retrieved: cannot use Destroyable", seen on a rig stopped mid-step). Its work
-    tracker is private: without one (another rclpy) there is nothing to wait for here.
+
+def _wait_for_callbacks(executor: Executor, timeout_s: float) -> None:
+    """Let the callbacks of a worker thread finish, the queued ones too, at most timeout_s.
+
+    Called before ``Executor.shutdown``: rclpy 7.1.6's means to wait for running callbacks
+    but never does (it tests ``_is_shutdown`` right after setting it), destroys the guard
+    condition every callback triggers when it ends, and a callback already handed to the
+    thread pool still starts after it (its task holds the ``is_shutdown`` of the moment it
+    was made). Such a callback fails, and Python prints "The following exception was never
+    retrieved: cannot use Destroyable" (the rig stopped mid-step, one soak run in two);
+    cancelled, its coroutine is "never awaited". So the pool runs what it holds and its
+    threads end first. The pool is private: without one (another executor, or another
+    rclpy) callbacks ran in the thread that spun, which has returned.
     """
-    tracker = getattr(executor, "_work_tracker", None)
-    if tracker is not None:
-        tracker.wait(timeout_s)
+    from concurrent.futures import ThreadPoolExecutor  # not before the signals are caught
+
+    pool = getattr(executor, "_executor", None)
+    if not isinstance(pool, ThreadPoolExecutor):
+        return
+    pool.shutdown(wait=False)  # its threads end once their queue is empty
+    end = time.monotonic() + timeout_s
+    for thread in list(getattr(pool, "_threads", ())):
+        thread.join(max(0.0, end - time.monotonic()))
 
 
 def _fail(prog: str, text: str) -> NoReturn:

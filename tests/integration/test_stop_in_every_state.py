@@ -27,6 +27,7 @@ from rclpy.context import Context
 from rosgraph_msgs.msg import Clock
 
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
+from tests.soak.stack import UNCLEAN
 
 pytestmark = pytest.mark.slow  # 440 processes
 
@@ -178,7 +179,7 @@ def test_every_executable_stops_on_any_signal(state: str, tmp_path: Path) -> Non
     bad = [
         (o.run, o.code, round(o.stop_s, 3), o.output[-300:])
         for o in outcomes
-        if o.code != 0 or o.stop_s > STOP_LIMIT_S or "Traceback" in o.output
+        if o.code != 0 or o.stop_s > STOP_LIMIT_S or any(m in o.output for m in UNCLEAN)
     ]
     assert not bad, bad
     assert len(outcomes) == len(exes) * len(SIGNALS) * REPETITIONS

@@ -140,3 +140,47 @@ def test_a_message_that_does_not_deserialise_is_counted_and_the_rest_delivered(
         nodes.probe.remove_waitable(sub)
         sub.destroy()
         nodes.close()
+
+
+def test_a_callback_queued_at_shutdown_runs_before_the_node_is_destroyed(
+    ros_context: Any, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """rclpy 7.1.6 starts a callback already handed to the thread pool after shutdown (its
+    task holds the ``is_shutdown`` of the moment it was made); on a destroyed node it fails
+    and Python prints "exception was never retrieved". node_main's close lets it run
+    first."""
+    import gc
+    import threading
+    import time
+
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+    from rclpy.executors import MultiThreadedExecutor
+
+    from leveling_common.node_main import close
+
+    node = Node("slow", context=ros_context)
+    runs: list[float] = []
+    started = threading.Event()
+
+    def slow() -> None:
+        runs.append(time.monotonic())
+        started.set()
+        time.sleep(0.2)
+
+    # Two timers in groups of their own and one pool thread: the first timer's callback
+    # runs, the second one's waits in the pool's queue.
+    for _ in range(2):
+        node.create_timer(0.001, slow, callback_group=MutuallyExclusiveCallbackGroup())
+    executor = MultiThreadedExecutor(num_threads=1, context=ros_context)
+    executor.add_node(node)
+    executor.spin_once(timeout_sec=1.0)
+    assert started.wait(1.0)
+    executor.spin_once(timeout_sec=1.0)
+    close(executor, node)  # as run_node stops
+    done_s = time.monotonic()
+    time.sleep(0.3)
+    del executor
+    gc.collect()
+    assert len(runs) == 2 and runs[1] < done_s, runs  # both ran, on the live node
+    err = capfd.readouterr().err
+    assert "never retrieved" not in err and "never awaited" not in err, err

@@ -28,6 +28,9 @@ RECORD_REGEX = r"^/(rig|leveling)/|^/clock$|^/diagnostics$"
 _STAMP = struct.Struct("<iI")  # header stamp (or Clock) right after the 4-byte CDR header
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 NODES = ("rig", "sensor", "controller")
+# What a clean run and stop never print: a traceback, or a callback that failed, or never
+# ran, after its executor shut down (rclpy's "exception was never retrieved", "never awaited").
+UNCLEAN = ("Traceback", "never retrieved", "never awaited")
 
 
 @dataclass
