@@ -7,12 +7,40 @@ for has happened; ``close`` stops the executor and destroys the nodes.
 
 from __future__ import annotations
 
+import os
+import threading
 from collections.abc import Callable
 from typing import Any
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+_ENVIRONMENT = threading.Lock()
+
+
+def host_context(domain_id: int) -> Any:
+    """An initialised rclpy context that discovers this host's processes on ``domain_id``.
+
+    The test session's contexts see only this process (conftest sets discovery OFF), and
+    rcl reads the range from the environment when a context starts: so it is LOCALHOST,
+    as the tests' own processes have it, for that moment only.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    with _ENVIRONMENT:
+        saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        try:
+            rclpy.init(context=context, domain_id=domain_id)
+        finally:
+            if saved is None:
+                del os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+            else:
+                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+    return context
 
 
 def params(values: dict[str, Any]) -> list[Parameter]:

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from rclpy.context import Context
 from rosgraph_msgs.msg import Clock
 
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
+from tests.ros_harness import host_context
 from tests.soak.stack import UNCLEAN
 
 pytestmark = pytest.mark.slow  # 440 processes
@@ -53,6 +53,7 @@ class Outcome:
     code: int | None  # None: still running after the limit (then killed)
     stop_s: float
     output: str
+    clock_reached: bool  # "clock stops": the node subscribed to it before it stopped
 
 
 def catches_stop_signals(pid: int) -> bool:
@@ -69,9 +70,8 @@ class ClockSource:
     """Publishes /clock at 100 Hz on one domain from a thread of this process until stop()."""
 
     def __init__(self, domain_id: int) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("clock_source", context=self.context)
+        self.context = host_context(domain_id)
+        self.node = rclpy.create_node(f"clock_source_{domain_id}", context=self.context)
         self.pub = self.node.create_publisher(Clock, "/clock", 10)
         self._running = threading.Event()
         self._running.set()
@@ -86,6 +86,13 @@ class ClockSource:
             msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
             self.pub.publish(msg)
             time.sleep(0.01)
+
+    def reaches_a_subscriber(self, timeout_s: float) -> bool:
+        """Whether a subscriber (the node under test) matched /clock within timeout_s."""
+        end = time.monotonic() + timeout_s
+        while self.pub.get_subscription_count() == 0 and time.monotonic() < end:
+            time.sleep(0.01)
+        return self.pub.get_subscription_count() > 0
 
     def stop(self) -> None:
         self._running.clear()
@@ -124,7 +131,9 @@ def stop_once(run: Run, domain_id: int, folder: Path) -> Outcome:
     try:
         while not catches_stop_signals(proc.pid) and proc.poll() is None:
             time.sleep(0.002)
+        clock_reached = True
         if clock is not None:
+            clock_reached = clock.reaches_a_subscriber(10.0)
             time.sleep(rng.uniform(0.5, 2.0))  # the node hears the clock, then it stops
             clock.stop()
         time.sleep(rng.uniform(0.0, 1.5))  # from mid-import to well after start-up
@@ -145,7 +154,7 @@ def stop_once(run: Run, domain_id: int, folder: Path) -> Outcome:
         if clock is not None:
             clock.close()
     output = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
-    return Outcome(run, code, stop_s, output)
+    return Outcome(run, code, stop_s, output, clock_reached)
 
 
 @pytest.mark.parametrize("state", ["no clock", "clock stops", "wall time"])
@@ -177,9 +186,12 @@ def test_every_executable_stops_on_any_signal(state: str, tmp_path: Path) -> Non
                 f"median {times[len(times) // 2]:.3f} s, max {times[-1]:.3f} s"
             )
     bad = [
-        (o.run, o.code, round(o.stop_s, 3), o.output[-300:])
+        (o.run, o.code, round(o.stop_s, 3), o.clock_reached, o.output[-300:])
         for o in outcomes
-        if o.code != 0 or o.stop_s > STOP_LIMIT_S or any(m in o.output for m in UNCLEAN)
+        if o.code != 0
+        or o.stop_s > STOP_LIMIT_S
+        or any(m in o.output for m in UNCLEAN)
+        or not o.clock_reached
     ]
     assert not bad, bad
     assert len(outcomes) == len(exes) * len(SIGNALS) * REPETITIONS

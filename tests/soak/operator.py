@@ -8,6 +8,8 @@ import threading
 import time
 from typing import Any
 
+from tests.ros_harness import host_context
+
 # Eccentric payloads the rig tilts under, so the controller levels again after each change.
 PAYLOADS = [(60.0, [0.01, -0.005, -0.2]), (40.0, [-0.01, 0.008, -0.25]), (50.0, [0.0, 0.0, -0.2])]
 
@@ -23,13 +25,11 @@ class Operator:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rcl_interfaces.srv import SetParameters
-        from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
         from std_srvs.srv import SetBool
 
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        self.context = host_context(domain_id)
         self.node = rclpy.create_node("soak_operator", context=self.context)
         self.params = self.node.create_client(SetParameters, "/cable_rig_sim/set_parameters")
         self.enable = self.node.create_client(SetBool, "/leveling_controller/enable")
