@@ -45,6 +45,11 @@ def _stamp_ns(data: bytes) -> int:
     return max(stamp_ns, 0)
 
 
+# As deep as the project's reliable publishers keep (leveling_common.interface.STREAM_DEPTH):
+# after a stall they re-send up to that many messages per topic at once.
+DEFAULT_DEPTH = 5000
+
+
 def adapted_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
     """The subscription QoS that receives from every offering publisher (rosbag2's rule).
 
@@ -67,7 +72,8 @@ class Recorder:
         topics: Record only these topic names (all topics when empty and no regex).
         regex: Record only topics this regular expression matches (re.search).
         exclude: Never record topics this regular expression matches.
-        depth: Subscription queue depth: what can wait while the process is busy.
+        depth: Subscription queue depth: what can wait while the process is busy, and
+            what a publisher re-sends after a stall arrives into (as deep as its history).
     """
 
     def __init__(
@@ -78,7 +84,7 @@ class Recorder:
         topics: Collection[str] = (),
         regex: str | re.Pattern[str] | None = None,
         exclude: str | re.Pattern[str] | None = None,
-        depth: int = 1000,
+        depth: int = DEFAULT_DEPTH,
     ) -> None:
         self.node = node
         self.writer = writer
@@ -289,7 +295,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--compression-format", choices=[c for c in COMPRESSIONS if c], default="")
     p.add_argument("--max-bag-size", type=_size, default=0, help="split at this size (bytes)")
     p.add_argument("--max-bag-duration", type=float, default=0.0, help="split after seconds")
-    p.add_argument("--qos-depth", type=int, default=1000, help="subscription queue depth")
+    p.add_argument(
+        "--qos-depth",
+        type=int,
+        default=DEFAULT_DEPTH,
+        help=f"subscription queue depth (default {DEFAULT_DEPTH})",
+    )
     p.add_argument("--poll-interval", type=float, default=1.0, help="graph poll period (s)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     return p

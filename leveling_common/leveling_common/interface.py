@@ -18,9 +18,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 # Topics (relative to the node's namespace).
 # Keep-last depth of the reliable streams (rig state, clock, commands, output). A reliable
-# writer drops what its history no longer holds: 10 deep is 5 ms at 20x real time, less
-# than a recorder waits for a core on a busy machine (the soak test lost 1 % that way).
-STREAM_DEPTH = 1000
+# writer re-sends a reader that fell behind only what its history still holds, so a
+# recorder kept from a core for longer than depth / (rate x real-time factor) loses the
+# rest: 5000 is 50 s of a 100 Hz topic at real time, 10 s at 5x. Measured (docs/soak.md):
+# a recorder stopped for 3 s at 5x lost a second of each rig topic with 1000, nothing with
+# 5000 (and a subscription as deep: bag-record's default).
+STREAM_DEPTH = 5000
 
 IMU = "rig/imu"
 TRUE_INCLINATION = "rig/true_inclination"

@@ -2,7 +2,8 @@
 factor, past 200,000 callbacks in the nodes, with the payload changed every 15 s of wall
 time (75 s simulated), so that the controller levels again and again. No node's memory may
 grow after warm-up by more than the plain node's growth plus 2 MB, the bag must hold every
-message published, every payload change must be answered, and no log may show a traceback.
+message published on a reliable topic, also across a 3 s stall of the recorder, every
+payload change must be answered, and no log may show a traceback.
 
 Before the fix of leveling_common.node_main every node grew by about 0.2 MB per 1,000
 callbacks (rclpy's spin_until_future_complete adds a done callback per iteration): over
@@ -12,6 +13,7 @@ this run 40 MB or more each. ``make soak`` is the long version of this test.
 from __future__ import annotations
 
 import random
+import signal
 import time
 from pathlib import Path
 
@@ -22,6 +24,7 @@ from tests.soak.operator import PAYLOADS, Operator
 from tests.soak.stack import (
     NODES,
     UNCLEAN,
+    Process,
     Stack,
     callbacks,
     check_bag,
@@ -35,14 +38,16 @@ CALLBACKS = 200_000
 MARGIN_MB = 2.0
 WARMUP_S = 60.0  # the recorder's heap settles within a minute (make soak)
 MAX_WALL_S = 900.0
-# 5x real time: about 1,950 callbacks per wall second with the machine not saturated. At 20x
-# the five processes take both cores and a recorder starved past its 1000-deep queue loses
-# bursts of reliable messages too (0.2 % of /clock measured); docs/soak.md has the figures.
+# 5x real time: about 1,950 callbacks per wall second with the machine not saturated.
 REAL_TIME_FACTOR = 5.0
 # Best effort by contract (sensor-data QoS): what the middleware drops under load is lost
 # for every subscriber alike, so its count is reported, not required to match.
 BEST_EFFORT = {"/rig/inclination"}
-MAX_LOSS = 0.005  # of a reliable topic's messages
+# The recorder is stopped (SIGSTOP) this long once, before warm-up ends, as a busy machine
+# would starve it: the publishers' histories (STREAM_DEPTH, 10 s at 5x) must bridge it.
+# With 1000 (2 s) each rig topic lost a second of messages.
+STALL_S = 3.0
+STALL_AT_S = 30.0  # wall, after the rig started
 PAYLOAD_PERIOD_S = 15.0  # wall: levelled within about 2 s at 5x, then level for the rest
 
 
@@ -55,13 +60,16 @@ def test_memory_stays_flat_and_the_bag_holds_every_message(tmp_path: Path) -> No
         stack.start_all()
         operator = Operator(domain_id, probe=False)
         rig = stack.processes["rig"]
-        next_change_s = 0.0
+        next_change_s, stalled = 0.0, False
         # Run until the callbacks are reached: 3.2 per IMU step measured at 5x (rig step,
         # sensor sample, controller joint state, inclination and ticks, some dropped).
         steps_needed = CALLBACKS / 3.0
         deadline = time.monotonic() + MAX_WALL_S
         while time.monotonic() < deadline:
             stack.sample()
+            if not stalled and time.monotonic() - stack.t0 - rig.started_s > STALL_AT_S:
+                stalled = True
+                stall(stack.processes["recorder"], STALL_S)
             if time.monotonic() >= next_change_s:
                 next_change_s = time.monotonic() + PAYLOAD_PERIOD_S
                 answers.append(operator.set_payload(*PAYLOADS[len(answers) % len(PAYLOADS)]))
@@ -107,15 +115,19 @@ def test_memory_stays_flat_and_the_bag_holds_every_message(tmp_path: Path) -> No
     bound = max(growth["reference"], 0.0) + MARGIN_MB
     grown = {n: round(g, 2) for n, g in growth.items() if n != "reference" and g > bound}
     assert not grown, f"grew more than {bound:.2f} MB: {grown}"
-    # Not yet every message: a recorder loses a few reliable messages in bursts now and then
-    # (0.02-0.24 % per topic in one of two runs at 5x; docs/soak.md). Until that is found,
-    # what is lost is bounded (depth 10 lost 1.1 %) and printed above.
-    lost = [
-        c for c in checks
-        if c.topic not in BEST_EFFORT and c.published - c.in_bag > MAX_LOSS * c.published
-    ]  # fmt: skip
+    lost = [c for c in checks if c.topic not in BEST_EFFORT and not c.complete]
     assert not lost, lost
     assert all(c.in_bag <= c.published for c in checks), checks  # nothing from elsewhere
+
+
+def stall(process: Process, seconds: float) -> None:
+    """Stop a process for ``seconds`` and let it go on (SIGSTOP, SIGCONT)."""
+    assert process.popen is not None
+    process.popen.send_signal(signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        process.popen.send_signal(signal.SIGCONT)
 
 
 def _sim_steps(stack: Stack) -> int:
