@@ -2,7 +2,7 @@
 
 States: simulated time with no clock (before this fix no timer fired, the executor's wait
 never returned, and both signals were ignored until SIGKILL), a clock that stops, and wall
-time. The signal comes at a random moment from the instant the process catches signals
+time (there also the live view, and the player waiting, playing or sleeping on a gap). The signal comes at a random moment from the instant the process catches signals
 (its imports still running) to well after start-up; every other run a second signal
 follows while it stops. 20 runs per executable, signal and state; four processes at a time.
 """
@@ -104,10 +104,28 @@ class ClockSource:
         rclpy.try_shutdown(context=self.context)
 
 
+PLAYED = "played"  # the player's bag, in the test's folder
+
+
+def write_played_bag(path: Path) -> None:
+    """A second of /chatter at 40 Hz, then a 30 s gap before the last message: a player
+    stopped at a random moment is waiting for subscribers, playing, or sleeping on the gap."""
+    from leveling_bag import BagWriter, Topic
+
+    t0_ns = 1_700_000_000 * 10**9
+    text = b"\x00\x01\x00\x00" + (3).to_bytes(4, "little") + b"hi\x00"  # std_msgs/String
+    with BagWriter(path) as writer:
+        writer.add_topic(Topic("/chatter", "std_msgs/msg/String"))
+        for k in (*range(40), 1200):
+            writer.write("/chatter", text, t0_ns + k * 25_000_000, 0)
+
+
 def command(run: Run, folder: Path) -> list[str]:
     if run.exe == "bag-record":
         bag = folder / f"bag-{run.state.replace(' ', '_')}-{run.signum}-{run.repetition}"
         return [str(BIN / run.exe), "-a", "-o", str(bag), "--no-progress"]
+    if run.exe == "bag-play":
+        return [str(BIN / run.exe), str(folder / PLAYED), "--clock"]
     if run.exe == "leveling-view":  # any free port: runs in parallel
         return [str(BIN / run.exe), "--ros-args", "-p", "port:=0"]
     return [str(BIN / run.exe), *([] if run.state == "wall time" else SIM_TIME)]
@@ -161,7 +179,8 @@ def stop_once(run: Run, domain_id: int, folder: Path) -> Outcome:
 def test_every_executable_stops_on_any_signal(state: str, tmp_path: Path) -> None:
     exes = (*NODES, "bag-record") if state != "no clock" else NODES  # the recorder has no clock
     if state == "wall time":
-        exes += ("leveling-view",)  # no clock at all
+        exes += ("leveling-view", "bag-play")  # no clock to hear
+        write_played_bag(tmp_path / PLAYED)
     runs = [Run(e, s, state, r) for e in exes for s in SIGNALS for r in range(REPETITIONS)]
     domains: queue.Queue[int] = queue.Queue()
     for domain_id in ISOLATED_DOMAIN_IDS:

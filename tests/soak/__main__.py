@@ -6,7 +6,7 @@ over time, the achieved real-time factor, control latency (the controller's diag
 stamp against the /clock tick of the same simulated time, wall ms) in the first and the
 last minute, stop times, and the bag's messages per topic against what was published.
 
-    python -m tests.soak [--minutes 30] [--rtf 5] [--folder out/soak]
+    python -m tests.soak [--minutes 30] [--rtf 5] [--folder out/soak] [--engine mujoco]
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cable_rig_sim.engines import ENGINES
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from tests.soak.operator import PAYLOADS, Operator
 from tests.soak.stack import Stack, cpu_percent, growth_mb
@@ -28,18 +29,20 @@ def main() -> None:
     # 5x: what 2 cores hold with the whole stack (asked for 20, the rig achieved 3.4-3.8x).
     p.add_argument("--rtf", type=float, default=5.0, help="requested real-time factor")
     p.add_argument("--folder", type=Path, default=Path("out/soak"))
+    p.add_argument("--engine", choices=ENGINES, default="native", help="the rig's engine")
     args = p.parse_args()
     folder = args.folder / time.strftime("%Y%m%d-%H%M%S")
     folder.mkdir(parents=True)
     domain_id = random.choice(ISOLATED_DOMAIN_IDS)
-    stack = Stack(folder, domain_id, args.rtf)
+    stack = Stack(folder, domain_id, args.rtf, args.engine)
     total_s = 60.0 * args.minutes
     events = [(t, "payload") for t in range(180, int(total_s) - 60, 180)]
     events += [(t, "enable cycle") for t in range(300, int(total_s) - 60, 300)]
     events += [(total_s / 3, "sensor restart"), (2 * total_s / 3, "rig restart")]
     events.sort()
     print(
-        f"soak: {args.minutes:g} min at real_time_factor {args.rtf:g}, domain {domain_id}, "
+        f"soak: {args.minutes:g} min at real_time_factor {args.rtf:g} on the {args.engine} engine, "
+        f"domain {domain_id}, "
         f"{len(events)} events, logs and bag in {folder}",
         flush=True,
     )

@@ -70,7 +70,9 @@ class Process:
 class Stack:
     """The recorder, the reference, the sensor, the controller and the rig, as processes."""
 
-    def __init__(self, folder: Path, domain_id: int, real_time_factor: float) -> None:
+    def __init__(
+        self, folder: Path, domain_id: int, real_time_factor: float, engine: str = "native"
+    ) -> None:
         self.folder = folder
         self.bag = folder / "bag"
         self.env = {
@@ -80,6 +82,7 @@ class Stack:
         }
         sim = ["--ros-args", "-p", "use_sim_time:=true"]
         rig = ["-p", "publish_clock:=true", "-p", f"real_time_factor:={real_time_factor:.1f}"]
+        rig += ["-p", f"engine:={engine}"]
         argv = {
             "recorder": [str(BIN / "bag-record"), "-o", str(self.bag), "--regex", RECORD_REGEX],
             "reference": [sys.executable, "-m", "tests.soak.reference"],
