@@ -29,7 +29,7 @@ from leveling_common.interface import ISOLATED_DOMAIN_IDS
 from tests.ros_harness import host_context
 from tests.soak.stack import UNCLEAN
 
-pytestmark = pytest.mark.slow  # 440 processes
+pytestmark = pytest.mark.slow  # 520 processes
 
 BIN = Path(sys.executable).parent
 REPETITIONS = 20
