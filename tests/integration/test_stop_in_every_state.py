@@ -2,9 +2,10 @@
 
 States: simulated time with no clock (before this fix no timer fired, the executor's wait
 never returned, and both signals were ignored until SIGKILL), a clock that stops, and wall
-time (there also the live view, and the player waiting, playing or sleeping on a gap). The signal comes at a random moment from the instant the process catches signals
-(its imports still running) to well after start-up; every other run a second signal
-follows while it stops. 20 runs per executable, signal and state; four processes at a time.
+time (there also the live view, and the player waiting, playing or sleeping on a gap).
+The signal comes at a random moment from the instant the process catches signals (its
+imports still running) to well after start-up; every other run a second signal follows
+while it stops. 20 runs per executable, signal and state; four processes at a time.
 """
 
 from __future__ import annotations
