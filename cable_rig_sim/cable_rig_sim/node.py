@@ -411,6 +411,10 @@ class CableRigSimNode(Node):
             self._catch_up = []
         try:
             candidate.set_payload(**changes)
+            # Here, before the stepping thread can reach it: MuJoCo's statics work on the
+            # rig's own MjData, and run on the live rig they raced the steps (make soak on
+            # MuJoCo: no convergence, and the exception ended the node).
+            rest_tilt_deg = np.degrees(candidate.rest_tilt_rad)
         except _BUILD_ERRORS as e:  # the same build passed validation, so hardly ever
             with self._lock:
                 self._catch_up = None
@@ -429,7 +433,7 @@ class CableRigSimNode(Node):
             _OK,
             f"payload changed: {new.payload_mass_kg:g} kg, CoG {_fmt(candidate.cog_offset_m)}"
             f" m, {len(new.added_weights)} added weights; new rest tilt "
-            f"{_fmt(np.degrees(candidate.rest_tilt_rad))} deg (built beside "
+            f"{_fmt(rest_tilt_deg)} deg (built beside "
             f"{caught_up} steps)",
         )
 

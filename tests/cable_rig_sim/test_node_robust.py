@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 
 import cable_rig_sim.node as rig_node
 from cable_rig_sim.node import STATUS_NAME, CableRigSimNode
+from cable_rig_sim.params import StaticsError
 from tests.ros_harness import Nodes, params
 
 
@@ -186,3 +187,53 @@ def test_a_payload_change_is_built_beside_the_steps_and_takes_effect_when_set(
     np.testing.assert_allclose(node.rig.true_tilt_rad, reference.true_tilt_rad, atol=1e-12)
     np.testing.assert_allclose(node.rig.unit_pos_m, reference.unit_pos_m, atol=1e-12)
     assert "built beside 7 steps" in rig.status().message
+
+
+def test_the_new_payloads_rest_tilt_is_found_before_the_steps_reach_it(
+    rig: Rig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """MuJoCo's statics run on the rig's own MjData. Found on the live rig, while the wall
+    timer stepped it from another thread, they did not converge and the exception ended
+    the node (make soak, engine:=mujoco). The change's rest tilt is found on the candidate."""
+    node = rig.node
+    on_live_rig: list[bool] = []
+    cls = type(node.rig)
+    real = cls.rest_tilt_rad
+
+    def spy(self: Any) -> np.ndarray:
+        on_live_rig.append(self is node.rig)
+        return real.fget(self)  # type: ignore[no-any-return, attr-defined]
+
+    monkeypatch.setattr(cls, "rest_tilt_rad", property(spy))
+    assert node.set_parameters([Parameter("payload_mass_kg", value=60.0)])[0].successful
+    assert node.rig.params.payload_mass_kg == 60.0
+    assert on_live_rig and not any(on_live_rig), on_live_rig
+
+
+def test_a_payload_whose_rest_is_not_found_keeps_the_old_one_and_the_node(
+    rig: Rig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A statics failure while a change is applied is an ERROR report, never an exception
+    out of the parameter callback (which would end the node)."""
+    node = rig.node
+    cls = type(node.rig)
+    built = cls.set_payload
+
+    def set_payload_then_no_rest(self: Any, **changes: Any) -> None:
+        built(self, **changes)
+        monkeypatch.setattr(cls, "rest_tilt_rad", property(_no_rest))
+
+    monkeypatch.setattr(cls, "set_payload", set_payload_then_no_rest)
+    assert node.set_parameters([Parameter("payload_mass_kg", value=60.0)])[0].successful
+    assert node.rig.params.payload_mass_kg != 60.0  # the old payload, still stepping
+    node.advance()  # still stepping
+    rig.drain()
+    reported = [
+        s for s in rig.diag if s.name == STATUS_NAME and "payload change failed" in s.message
+    ]
+    assert reported and reported[0].level == DiagnosticStatus.ERROR, rig.diag
+    assert "kept the old: no equilibrium (test)" in reported[0].message
+
+
+def _no_rest(self: Any) -> np.ndarray:
+    raise StaticsError("no equilibrium (test)")

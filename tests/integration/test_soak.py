@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
-from tests.soak.operator import PAYLOADS, Operator
+from tests.soak.operator import PAYLOADS, Operator, applied
 from tests.soak.stack import (
     NODES,
     UNCLEAN,
@@ -103,7 +103,7 @@ def test_memory_stays_flat_and_the_bag_holds_every_message(tmp_path: Path) -> No
     for c in checks:
         print(f"{c.topic}: {c.in_bag} in the bag of {c.published} published")
     assert codes == dict.fromkeys(codes, 0), codes
-    assert all("successful=True" in a for a in answers), answers
+    assert all(applied(a) for a in answers), answers
     unclean = {
         n: [ln for ln in p.log.read_text().splitlines() if any(m in ln for m in UNCLEAN)]
         for n, p in stack.processes.items()

@@ -19,7 +19,7 @@ from typing import Any
 
 from cable_rig_sim.engines import ENGINES
 from leveling_common.interface import ISOLATED_DOMAIN_IDS
-from tests.soak.operator import PAYLOADS, Operator
+from tests.soak.operator import PAYLOADS, Operator, applied
 from tests.soak.stack import Stack, cpu_percent, growth_mb
 
 
@@ -62,7 +62,7 @@ def main() -> None:
                     mass, cog = PAYLOADS[payload_i % len(PAYLOADS)]
                     payload_i += 1
                     answer = operator.set_payload(mass, cog)
-                    result = "ok" if "successful=True" in answer else f"failed: {answer}"
+                    result = "ok" if applied(answer) else f"failed: {answer}"
                     what += f" {mass:g} kg {cog}: {result}"
                 elif what == "enable cycle":
                     answers = [operator.set_enabled(False)]
@@ -89,12 +89,12 @@ def main() -> None:
             time.sleep(5.0)
         stack.sample()
         latency_end = operator.probe_latency(40.0)
-        codes = stack.stop_all()
+        stack.stop_all()
     finally:
         if operator is not None:
             operator.close()
         stack.kill_all()
-    report(stack, codes, latency_start, latency_end, args.rtf)
+    report(stack, latency_start, latency_end, args.rtf)
 
 
 def _growth(samples: list[Any], warmup_s: float) -> str:
@@ -107,7 +107,6 @@ def _growth(samples: list[Any], warmup_s: float) -> str:
 
 def report(
     stack: Stack,
-    codes: dict[str, int],
     start: tuple[int, float, float],
     end: tuple[int, float, float],
     rtf: float,
@@ -127,7 +126,7 @@ def report(
         print(
             f"{name:12s} {live[0].rss_mb:7.1f} -> {live[-1].rss_mb:7.1f}"
             f"  {_growth(live, p.started_s + 60.0):>22s}  {cpu_percent(live):17.0f}"
-            f"  {', '.join(f'{s:.2f}' for s in p.stop_s)}  exit {codes.get(name)}"
+            f"  {', '.join(f'{s:.2f}' for s in p.stop_s)}  exit {', '.join(map(str, p.codes))}"
         )
     rig_lives = stack.processes["rig"].lives
     sim_s = sum(float(life["s"]) for life in rig_lives)

@@ -14,6 +14,11 @@ from tests.ros_harness import host_context
 PAYLOADS = [(60.0, [0.01, -0.005, -0.2]), (40.0, [-0.01, 0.008, -0.25]), (50.0, [0.0, 0.0, -0.2])]
 
 
+def applied(answer: str) -> bool:
+    """Whether a SetParameters answer (its text) accepted every parameter it set."""
+    return "successful=True" in answer and "successful=False" not in answer
+
+
 class Operator:
     """An in-process rclpy node on the stack's domain: parameters, enable, latency probe.
 

@@ -50,6 +50,7 @@ class Process:
     samples: list[Sample] = field(default_factory=list)
     lives: list[dict[str, int | float]] = field(default_factory=list)  # "stopping:" counts
     stop_s: list[float] = field(default_factory=list)  # signal to exit, per stop
+    codes: list[int] = field(default_factory=list)  # exit code, per stop
     alive_s: list[float] = field(default_factory=list)  # wall time of each finished life
 
     def read(self, t0: float) -> None:
@@ -126,6 +127,7 @@ class Stack:
             proc.popen.kill()
             code = proc.popen.wait()
         proc.stop_s.append(time.monotonic() - start)
+        proc.codes.append(code)
         proc.alive_s.append(time.monotonic() - self.t0 - proc.started_s)
         proc.lives = stopping_counts(proc.log.read_text())
         return code
