@@ -142,6 +142,7 @@ def test_a_message_that_does_not_deserialise_is_counted_and_the_rest_delivered(
         nodes.close()
 
 
+@pytest.mark.filterwarnings("ignore:MultiThreadedExecutor is used with a single thread")
 def test_a_callback_queued_at_shutdown_runs_before_the_node_is_destroyed(
     ros_context: Any, capfd: pytest.CaptureFixture[str]
 ) -> None:
