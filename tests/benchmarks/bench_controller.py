@@ -43,6 +43,7 @@ from leveling_evaluation.lockstep import (
 )
 from t2fnn_core import paper_model
 from tests.benchmarks.processes import cpu_share_while_spinning, on_single_threaded_executor
+from tests.ros_harness import host_context
 
 STARTS_DEG = [(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)]
 MASSES_KG = (20.0, 50.0, 80.0)
@@ -220,7 +221,6 @@ def between_processes(
     """Latency sample -> command and the controller's CPU share, controller in its own process."""
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
-    from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
@@ -241,14 +241,7 @@ def between_processes(
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    if saved is None:
-        del os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-    else:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+    context = host_context(domain)
     node = rclpy.create_node("bench", context=context)
     received: list[float] = []
     node.create_subscription(

@@ -111,10 +111,13 @@ PLAYED = "played"  # the player's bag, in the test's folder
 def write_played_bag(path: Path) -> None:
     """A second of /chatter at 40 Hz, then a 30 s gap before the last message: a player
     stopped at a random moment is waiting for subscribers, playing, or sleeping on the gap."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
     from leveling_bag import BagWriter, Topic
 
     t0_ns = 1_700_000_000 * 10**9
-    text = b"\x00\x01\x00\x00" + (3).to_bytes(4, "little") + b"hi\x00"  # std_msgs/String
+    text = serialize_message(String(data="hi"))
     with BagWriter(path) as writer:
         writer.add_topic(Topic("/chatter", "std_msgs/msg/String"))
         for k in (*range(40), 1200):
