@@ -11,6 +11,7 @@ Message classes are imported for building and reading; nothing here needs rclpy.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -89,17 +90,18 @@ def status_subject(name: str) -> str:
 
 def joint_positions(
     names: Sequence[str], positions: Sequence[float], joints: Sequence[str] = JOINT_NAMES
-) -> np.ndarray | None:
+) -> tuple[float, ...] | None:
     """Positions of ``joints`` (m) from a JointState's names and positions.
 
     None when a joint is missing or a position is not finite: a receiver ignores the message.
+    Plain Python, no numpy: a controller runs it on every joint state (100 Hz).
     """
     names = list(names)
     try:
-        pos = np.array([positions[names.index(j)] for j in joints], dtype=float)
+        pos = tuple(float(positions[names.index(j)]) for j in joints)
     except (ValueError, IndexError, TypeError):
         return None
-    return pos if np.all(np.isfinite(pos)) else None
+    return pos if all(math.isfinite(v) for v in pos) else None
 
 
 def output_values_m(
@@ -112,9 +114,19 @@ def output_values_m(
     return np.asarray(u_mm_, dtype=float) * 1e-3
 
 
-def output_message(values_m: np.ndarray) -> Float64MultiArray:
-    """/leveling/output with its layout labelled: one dimension, its label lists the fields."""
-    msg = Float64MultiArray(data=[float(v) for v in values_m])
+def output_message(
+    values_m: np.ndarray, template: Float64MultiArray | None = None
+) -> Float64MultiArray:
+    """/leveling/output with its layout labelled: one dimension, its label lists the fields.
+
+    With ``template`` (an earlier output message) only its data are replaced: a publisher
+    serialises a message when it publishes, so one object serves every publication, and a
+    controller spares building the layout at every decision.
+    """
+    if template is not None:
+        template.data = values_m.tolist()
+        return template
+    msg = Float64MultiArray(data=values_m.tolist())
     label = ",".join(OUTPUT_LABELS)
     msg.layout.dim = [MultiArrayDimension(label=label, size=len(OUTPUT_LABELS), stride=6)]
     return msg

@@ -268,7 +268,11 @@ class LevelingControllerNode(LifecycleNode):
         self._configure_error = ""
         self._endpoints: list[Any] = []  # what configure creates and cleanup destroys
         self.policy: LevelingPolicy | None = None  # exists while active, and only then
-        self._joint_pos_m: np.ndarray | None = None
+        self._joint_pos_m: tuple[float, ...] | None = None
+        # One message of each kind serves every publication (a publisher serialises it at
+        # once): building a message costs more than the policy's decision at 50 Hz.
+        self._target_msg = Float64MultiArray(data=[0.0, 0.0])
+        self._output_msg: Float64MultiArray | None = None
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
@@ -488,7 +492,8 @@ class LevelingControllerNode(LifecycleNode):
             self._release()  # after the stop: the rig is free
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
-            self._out_pub.publish(wire.output_message(values_m))
+            self._output_msg = wire.output_message(values_m, self._output_msg)
+            self._out_pub.publish(self._output_msg)
             self._published["outputs"] += 1
         previous = self._last_decision
         self._last_decision = decision
@@ -504,7 +509,8 @@ class LevelingControllerNode(LifecycleNode):
         values = [0.0, 0.0]
         for xy, at in enumerate(self._command_index):
             values[at] = float(target_m[xy])
-        self._command(Float64MultiArray(data=values))
+        self._target_msg.data = values
+        self._command(self._target_msg)
 
     def _release(self) -> None:
         """Let go of the rig, as ``release`` says (the simulated rig frees its command topic

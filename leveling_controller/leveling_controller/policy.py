@@ -312,16 +312,22 @@ class PolicyBatch:
         A sample that is not two finite numbers is rejected (counted). A sample beyond
         ``spike_limit_deg`` trips FAULT at once. While FAULT is latched samples are ignored.
         """
-        finite = present & np.all(np.isfinite(theta_deg), axis=1) & math.isfinite(t_s)
+        # Few array operations, and branches for the rare cases: at N = 1 (the node, 20 Hz)
+        # each costs more than its arithmetic.
+        finite = present & np.isfinite(theta_deg).all(axis=1)
+        if not math.isfinite(t_s):
+            finite = np.zeros_like(finite)
         self.rejected_samples += present & ~finite
         open_ = finite & (self.state != _FAULT)
-        worst = np.max(np.abs(np.where(open_[:, None], theta_deg, 0.0)), axis=1)
-        spike = open_ & (worst > self._spike_limit_deg)
-        trip = spike & (self.state != _DISABLED)
-        if trip.any():
-            self.spike_deg = np.where(trip[:, None], theta_deg, self.spike_deg)
-            self._trip(trip, Reason.SPIKE_FAULT)
-        use: np.ndarray = open_ & ~spike
+        # Rows not open may hold anything (NaN: no comparison holds); open_ masks them.
+        spike = open_ & (np.abs(theta_deg).max(axis=1) > self._spike_limit_deg)
+        use: np.ndarray = open_
+        if spike.any():
+            trip = spike & (self.state != _DISABLED)
+            if trip.any():
+                self.spike_deg = np.where(trip[:, None], theta_deg, self.spike_deg)
+                self._trip(trip, Reason.SPIKE_FAULT)
+            use = open_ & ~spike
         if use.any():
             self._add(use, t_s, theta_deg)
             self.last_sample_s = np.where(use, t_s, self.last_sample_s)
@@ -346,26 +352,26 @@ class PolicyBatch:
         n = self.n
         nan2 = np.full((n, 2), math.nan)
         self._reason_set = np.zeros(n, dtype=bool)
-        live = (self.state != _FAULT) & (self.state != _DISABLED)
-        no_sample = live & np.isnan(self.last_sample_s)
-        rest = live & ~no_sample
-        stale = rest & (t_s - self.last_sample_s > self._sample_timeout_s)
-        no_pos = rest & ~stale & ~pos_ok
-        cold = rest & ~stale & ~no_pos & ~self._warm(t_s)
-        self._clear(stale)
-        for rows, why in (
-            (no_sample, Reason.WAITING),
-            (stale, Reason.STALE),
-            (no_pos, Reason.NO_POSITIONS),
-            (cold, Reason.FILLING),
-        ):
-            self._hold(rows, why)
-        rest &= ~(stale | no_pos | cold)
+        live = self.state < _FAULT  # HOLD, LEVELING or LEVEL
+        age_s = t_s - self.last_sample_s  # NaN: no sample yet (no comparison holds)
+        timely = live & (age_s <= self._sample_timeout_s)
+        placed = timely & pos_ok
+        rest = placed & self._warm(t_s)
+        if (live & ~rest).any():  # some row holds; the order of the reasons matters
+            stale = live & (age_s > self._sample_timeout_s)
+            self._clear(stale)
+            for rows, why in (
+                (live & np.isnan(age_s), Reason.WAITING),
+                (stale, Reason.STALE),
+                (timely & ~pos_ok, Reason.NO_POSITIONS),
+                (placed & ~rest, Reason.FILLING),
+            ):
+                self._hold(rows, why)
         fresh = rest & self._new_sample
-        target = np.full((n, 2), math.nan)
         if not fresh.any():  # nothing to decide: at most a pending stop
             none = np.zeros(n, dtype=bool)
-            return self._finish(unit_pos_m, pos_ok, target, nan2, nan2, nan2, nan2, none)
+            return self._finish(unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
+        target = np.full((n, 2), math.nan)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
         worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)
         fault = fresh & (worst > self._fault_limit_deg)
@@ -416,8 +422,11 @@ class PolicyBatch:
     def _evaluate(self, rows: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The networks' intervals (N, 2) at the rows' averaged angles (NaN elsewhere)."""
         lower, upper = (np.full((self.n, 2), math.nan) for _ in range(2))
-        for m in np.unique(self.model_index[rows]):
-            idx = np.flatnonzero(rows & (self.model_index == m))
+        one_model = len(self.models) == 1  # the node's case: no row needs sorting out
+        for m in range(len(self.models)):
+            idx = np.flatnonzero(rows if one_model else rows & (self.model_index == m))
+            if not len(idx):
+                continue
             # One row goes in as (2,): the InverseModel protocol's single sample.
             x = theta[idx[0]] if len(idx) == 1 else theta[idx]
             lo, up = self.models[m].predict_interval(x)
@@ -539,9 +548,11 @@ class LevelingPolicy:
         (target = current position), as soon as the positions are known.
         """
         pos = _positions(unit_pos_m)
-        ok = pos is not None
         b = self._batch
-        d = b.step(t_s, (np.zeros(2) if pos is None else pos).reshape(1, 2), np.array([ok]))
+        if pos is None:
+            d = b.step(t_s, np.zeros((1, 2)), ~self._one)
+        else:
+            d = b.step(t_s, pos.reshape(1, 2), self._one)
         theta = None if math.isnan(d.theta_filtered_deg[0, 0]) else d.theta_filtered_deg[0]
         u_mm = None if math.isnan(d.u_mm[0, 0]) else d.u_mm[0]
         if d.reason_set[0]:
@@ -692,7 +703,7 @@ def _positions(unit_pos_m: object) -> np.ndarray | None:
         pos = np.asarray(unit_pos_m, dtype=float).reshape(2)
     except (TypeError, ValueError):
         return None
-    return pos if np.all(np.isfinite(pos)) else None
+    return pos if math.isfinite(pos[0]) and math.isfinite(pos[1]) else None
 
 
 def _fmt(values: np.ndarray, digits: int = 2) -> str:

@@ -41,11 +41,11 @@ def test_status_subject_reads_new_and_old_status_names() -> None:
 
 def test_joint_positions_by_name_and_refusals() -> None:
     pos = wire.joint_positions(["unit_y", "unit_x"], [0.2, 0.1])
-    assert pos is not None and pos.tolist() == [0.1, 0.2]
+    assert pos == (0.1, 0.2)
     assert wire.joint_positions(["unit_x"], [0.1]) is None
     assert wire.joint_positions(["unit_x", "unit_y"], [0.1]) is None
     assert wire.joint_positions(["unit_x", "unit_y"], [0.1, math.nan]) is None
-    assert wire.joint_positions(["a", "b"], [1.0, 2.0], joints=("b", "a")).tolist() == [2.0, 1.0]
+    assert wire.joint_positions(["a", "b"], [1.0, 2.0], joints=("b", "a")) == (2.0, 1.0)
 
 
 def test_output_message_is_labelled_in_its_layout() -> None:
@@ -54,6 +54,9 @@ def test_output_message_is_labelled_in_its_layout() -> None:
     msg = wire.output_message(values)
     assert wire.output_labels(msg) == wire.OUTPUT_LABELS
     assert msg.layout.dim[0].size == 6 and list(msg.data) == values.tolist()
+    again = wire.output_message(values[::-1], template=msg)  # the controller's reuse
+    assert again is msg and list(again.data) == values[::-1].tolist()
+    assert wire.output_labels(again) == wire.OUTPUT_LABELS
 
 
 @dataclass

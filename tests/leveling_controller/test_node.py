@@ -29,7 +29,7 @@ def test_joint_names_are_a_read_only_parameter_used_to_read_joint_states(
         nodes.spin_until(lambda: joints.get_subscription_count() == 1)
         joints.publish(JointState(name=["b", "a"], position=[0.02, 0.01]))
         nodes.spin_until(lambda: ctl._joint_pos_m is not None)
-        assert ctl._joint_pos_m.tolist() == [0.01, 0.02]
+        assert ctl._joint_pos_m == (0.01, 0.02)
         joints.publish(JointState(name=["unit_x", "unit_y"], position=[0.0, 0.0]))
         nodes.spin_until(lambda: ctl._bad_joint_states == 1)  # the default names are not ours
         assert not ctl.set_parameters([Parameter("joint_names", value=["x", "y"])])[0].successful
