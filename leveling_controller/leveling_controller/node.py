@@ -136,7 +136,9 @@ class ControllerNodeConfig:
     joint_timeout_s: float = field(
         default=0.5,
         metadata=ros.param(
-            "unit positions older than this count as missing (HOLD), s", (0.01, 60.0)
+            "unit positions older than this count as missing (HOLD), s; their age counts "
+            "from the first tick after they arrive",
+            (0.01, 60.0),
         ),
     )
     diagnostics_period_s: float = field(
@@ -269,6 +271,7 @@ class LevelingControllerNode(LifecycleNode):
         self._endpoints: list[Any] = []  # what configure creates and cleanup destroys
         self.policy: LevelingPolicy | None = None  # exists while active, and only then
         self._joint_pos_m: tuple[float, ...] | None = None
+        self._joint_time_s, self._joint_arrived = -math.inf, False
         # One message of each kind serves every publication (a publisher serialises it at
         # once): building a message costs more than the policy's decision at 50 Hz.
         self._target_msg = Float64MultiArray(data=[0.0, 0.0])
@@ -311,7 +314,7 @@ class LevelingControllerNode(LifecycleNode):
             self._report_now()  # say why at the next tick, not a diagnostics period later
             return TransitionCallbackReturn.FAILURE
         self._configure_error = ""
-        self._joint_pos_m, self._joint_time_s = None, -math.inf
+        self._joint_pos_m, self._joint_time_s, self._joint_arrived = None, -math.inf, False
         self._keepalive = Keepalive(cfg.command_keepalive_s or math.inf)  # 0: never re-send
         self._command_index = cfg.command_index()
         self._cmd_pub = self.create_lifecycle_publisher(
@@ -452,7 +455,9 @@ class LevelingControllerNode(LifecycleNode):
                 once=True,
             )
             return
-        self._joint_pos_m, self._joint_time_s = pos, self._now_s()
+        # Their age is counted from the next tick, which reads the clock anyway (at 100 Hz,
+        # a clock reading here was a third of this callback's cost): at most one period late.
+        self._joint_pos_m, self._joint_arrived = pos, True
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         """The operator's pause inside the active state; remembered in the others."""
@@ -473,6 +478,8 @@ class LevelingControllerNode(LifecycleNode):
     # ------------------------------------------------------------------ control
     def _tick(self) -> None:
         now = self._now_s()
+        if self._joint_arrived:  # in every state: positions heard while inactive age too
+            self._joint_time_s, self._joint_arrived = now, False
         if self.policy is not None:
             self._control(now)
         elif now >= self._next_diag_s:  # not active: the lifecycle state, periodically

@@ -2,8 +2,8 @@
 
 The bag's /rig/inclination and /rig/joint_states drive a fresh `LevelingPolicy` the way
 `leveling_controller.node` drives it: every angle sample goes to ``add_sample`` at the time
-the node received it, joint states are kept with their receive time (stale after
-``joint_timeout_s``), and ``step`` runs on the node's timer grid. Each control tick's
+the node received it, joint states are kept with the time of the first tick after them
+(stale ``joint_timeout_s`` later), and ``step`` runs on the node's timer grid. Each control tick's
 outcome is compared with what the node published at that tick: /rig/position_commands,
 /leveling/output and the state in its /diagnostics. Replaying a run with the model it was
 recorded with reproduces its commands to floating-point precision (docs/replay.md); a new
@@ -560,8 +560,9 @@ def replay_events(
     )
     policy = LevelingPolicy(model, opts.policy)
     keepalive = Keepalive(opts.command_keepalive_s)
-    joint_pos: np.ndarray | None = None
+    joint_pos: tuple[float, ...] | None = None
     joint_s = -math.inf
+    joint_arrived = False
     records: list[StepRecord] = []
     compared = agreeing = 0
     for inp, tick in _schedule(timeline, sample_tie, joint_tie):
@@ -569,10 +570,12 @@ def replay_events(
             if inp.kind == "inclination":
                 policy.add_sample(inp.t_ns * 1e-9, inp.value)
             elif inp.value is not None:
-                joint_pos, joint_s = inp.value, inp.t_ns * 1e-9
+                joint_pos, joint_arrived = inp.value, True
             continue
         assert tick is not None
         now = tick.t_ns * 1e-9
+        if joint_arrived:  # the node dates positions by its first tick after them
+            joint_s, joint_arrived = now, False
         fresh = now - joint_s <= opts.joint_timeout_s
         decision = policy.step(now, joint_pos if fresh else None)
         if tick.state is not None:

@@ -6,9 +6,10 @@ Run: ``.venv/bin/python -m tests.benchmarks.bench_controller``. Prints one figur
    deg from then on) from the paper's four starts, both networks, against the physical
    floor (largest unit travel / speed limit); a sweep of untuned payloads; the step
    fraction and a move-then-settle alternative, which justify the design.
-2. Between processes: latency from a /rig/inclination message to the
-   /rig/position_commands message it causes (the controller as its own process, wall
-   clock), p50 and p99, and the controller process's CPU share at its rate.
+2. Between processes: the controller process's CPU share at its rate, and the latency
+   from a /rig/inclination message to the command it causes (wall clock), p50 and p99;
+   beside it, on the same traffic at the same time, the controller on rclpy's
+   single-threaded executor and a node that does nothing but command (the floor).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from leveling_evaluation.lockstep import (
     run_loop,
 )
 from t2fnn_core import paper_model
-from tests.benchmarks.processes import cpu_share_while_spinning, on_single_threaded_executor
+from tests.benchmarks.processes import cpu_s, on_single_threaded_executor
 from tests.ros_harness import host_context
 
 STARTS_DEG = [(5.8, 2.7), (-5.6, -2.6), (5.0, 5.0), (-5.0, -5.0)]
@@ -203,8 +204,8 @@ def policy_step_cost() -> None:
 # The controller as its executable starts it; with rclpy's single-threaded executor (the
 # executor it had before the events executor), the same-run baseline; and the floor.
 _EXECUTORS = {
-    "events executor": [str(Path(sys.executable).parent / "leveling-controller")],
-    "single-threaded executor (before)": on_single_threaded_executor(
+    "controller (events executor)": [str(Path(sys.executable).parent / "leveling-controller")],
+    "controller on the single-threaded executor (before)": on_single_threaded_executor(
         "leveling_controller", "leveling_controller.node"
     ),
     "a do-nothing node on the events executor (the floor)": [
@@ -215,10 +216,13 @@ _EXECUTORS = {
 }
 
 
-def between_processes(
-    seconds: float = 10.0, rate_hz: float = 50.0, executor_name: str = "events executor"
-) -> None:
-    """Latency sample -> command and the controller's CPU share, controller in its own process."""
+def between_processes(rate_hz: float = 50.0, rounds: int = 3, seconds: float = 10.0) -> None:
+    """Latency sample -> command and CPU share of each of ``_EXECUTORS``, side by side.
+
+    All three run at once on the same traffic (each commands a topic of its own), so that
+    the machine's load, which changes from minute to minute here, weighs on each alike:
+    the figures are medians over ``rounds`` windows of ``seconds``.
+    """
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.executors import SingleThreadedExecutor
@@ -228,28 +232,30 @@ def between_processes(
 
     domain = random.choice(ISOLATED_DOMAIN_IDS)
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    proc = subprocess.Popen(
-        [
-            *_EXECUTORS[executor_name],
-            "--ros-args",
-            "-p",
-            f"rate_hz:={rate_hz}",
-            "--log-level",
-            "warn",
-        ],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    procs = {}
+    for i, (name, command) in enumerate(_EXECUTORS.items()):
+        topic = f"/bench_commands_{i}"
+        remap = ["-r", f"__node:=bench_controller_{i}", "-r", f"/rig/position_commands:={topic}"]
+        remap += ["-r", f"rig/position_commands:={topic}", "-r", f"leveling/output:=/bench_out_{i}"]
+        procs[name] = (
+            topic,
+            subprocess.Popen(
+                [*command, "--ros-args", "-p", f"rate_hz:={rate_hz}", *remap],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            ),
+        )
     context = host_context(domain)
     node = rclpy.create_node("bench", context=context)
-    received: list[float] = []
-    node.create_subscription(
-        Float64MultiArray,
-        "/rig/position_commands",
-        lambda _m: received.append(time.perf_counter()),
-        100,
-    )
+    received: dict[str, list[float]] = {name: [] for name in procs}
+    for name, (topic, _) in procs.items():
+        node.create_subscription(
+            Float64MultiArray,
+            topic,
+            lambda _m, got=received[name]: got.append(time.perf_counter()),
+            100,
+        )
     incl = node.create_publisher(Vector3Stamped, "/rig/inclination", qos_profile_sensor_data)
     joints = node.create_publisher(JointState, "/rig/joint_states", 10)
     executor = SingleThreadedExecutor(context=context)
@@ -277,46 +283,73 @@ def between_processes(
 
     node.create_timer(0.001, maybe_sample)
     node.create_timer(0.01, publish_joints)
+    shares: dict[str, list[float]] = {name: [] for name in procs}
+    lat_ms: dict[str, list[float]] = {name: [] for name in procs}
     try:
         deadline = time.monotonic() + 30.0
-        while len(received) < 20 and time.monotonic() < deadline:  # discovery, filter warm-up
-            executor.spin_once(timeout_sec=0.01)
-        if len(received) < 20:
-            print("between processes: the controller never commanded (discovery failed)")
+        while min(map(len, received.values())) < 20 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)  # discovery, filter warm-up
+        if min(map(len, received.values())) < 20:
+            print("between processes: a node never commanded (discovery failed)")
             return
-        sent.clear()
-        received.clear()
-        cpu_share = cpu_share_while_spinning(proc.pid, executor, seconds)
-        lat = []
-        for i, t in enumerate(sent[:-1]):
-            after = [r for r in received if t <= r < sent[i + 1]]
-            if after:
-                lat.append(after[0] - t)
-        # Includes up to one control period of waiting for the next tick, by design.
-        lat_ms = 1e3 * np.array(lat)
+        for _ in range(rounds):
+            sent.clear()
+            for got in received.values():
+                got.clear()
+            cpu0 = {name: cpu_s(proc.pid) for name, (_, proc) in procs.items()}
+            wall0 = time.monotonic()
+            while time.monotonic() - wall0 < seconds:
+                executor.spin_once(timeout_sec=0.01)
+            wall = time.monotonic() - wall0
+            for name, (_, proc) in procs.items():
+                shares[name].append((cpu_s(proc.pid) - cpu0[name]) / wall)
+                lat_ms[name] += _latencies_ms(sent, received[name])
+        floor = np.array(shares[list(procs)[-1]])
         print(
-            f"{executor_name}, rate_hz {rate_hz:g} (20 Hz samples, 100 Hz joint states): "
-            f"controller CPU {100 * cpu_share:.1f} % of one core; latency /rig/inclination -> "
-            f"/rig/position_commands p50 {np.percentile(lat_ms, 50):.1f} ms, p99 "
-            f"{np.percentile(lat_ms, 99):.1f} ms ({len(lat)} of {len(sent) - 1} samples answered)"
+            f"rate_hz {rate_hz:g}, 20 Hz samples, 100 Hz joint states, {rounds} x {seconds:g} s"
+            " side by side; latency /rig/inclination -> its command (includes up to one"
+            f" control period, {1e3 / rate_hz:g} ms, of waiting for the next tick, by design):"
         )
+        for name in procs:
+            cpu = 100 * np.array(shares[name])
+            above = (
+                f" ({np.median(cpu - 100 * floor):+.2f} % above the floor)"
+                if name != list(procs)[-1]
+                else ""
+            )
+            print(
+                f"  {name}: CPU {np.median(cpu):.1f} % of one core{above}, latency p50 "
+                f"{np.percentile(lat_ms[name], 50):.1f} ms, p99 "
+                f"{np.percentile(lat_ms[name], 99):.1f} ms ({len(lat_ms[name])} samples)"
+            )
     finally:
-        proc.send_signal(2)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        for _, proc in procs.values():
+            proc.send_signal(2)
+        for _, proc in procs.values():
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
+
+
+def _latencies_ms(sent: list[float], received: list[float]) -> list[float]:
+    """For each sample, the time to the first command after it (before the next sample)."""
+    lat = []
+    for i, t in enumerate(sent[:-1]):
+        after = [r for r in received if t <= r < sent[i + 1]]
+        if after:
+            lat.append(1e3 * (after[0] - t))
+    return lat
 
 
 def main() -> None:
     closed_loop()
     policy_step_cost()
     for rate_hz in (50.0, 200.0):
-        for name in _EXECUTORS:
-            between_processes(rate_hz=rate_hz, executor_name=name)
+        between_processes(rate_hz=rate_hz)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""The controller node in-process without the simulators: joint names, release, labels."""
+"""The controller node in-process without the simulators: joint names and their age,
+release, labels."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.exceptions import ParameterException
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -104,3 +107,39 @@ def test_a_command_goes_out_in_the_forward_controllers_joint_order(ros_context: 
         assert ctl._command_index == [0, 1]
     finally:
         nodes.close()
+
+
+def test_unit_positions_age_from_the_first_tick_after_them_in_every_state(
+    ros_context: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Positions heard while inactive are not fresh at activation; fresh ones last
+    joint_timeout_s (0.5 s) from the tick that first saw them, and not a tick longer."""
+    ctl = LevelingControllerNode(
+        context=ros_context, parameter_overrides=params({"autostart": False})
+    )
+    now = [0.0]
+    monkeypatch.setattr(ctl, "_now_s", lambda: now[0])
+    sample = Vector3Stamped()
+    sample.vector.x = 0.01  # rad
+
+    def tick_at(t_s: float) -> str:
+        now[0] = t_s
+        ctl._on_inclination(sample)  # a timely sample: only the positions can hold it
+        ctl._tick()
+        assert ctl._last_decision is not None
+        return ctl._last_decision.reason
+
+    try:
+        assert ctl.trigger_configure() is TransitionCallbackReturn.SUCCESS  # inactive
+        ctl._on_joints(JointState(name=["unit_x", "unit_y"], position=[0.0, 0.0]))
+        now[0] = 0.1
+        ctl._tick()  # inactive: dates them at 0.1 s
+        now[0] = 0.7
+        assert ctl.trigger_activate() is TransitionCallbackReturn.SUCCESS
+        assert tick_at(0.7).startswith("no valid unit positions")  # 0.6 s old
+        ctl._on_joints(JointState(name=["unit_x", "unit_y"], position=[0.0, 0.0]))
+        assert tick_at(0.72) == "filling the angle filter"  # fresh from 0.72 s
+        assert tick_at(1.22).startswith("tilt")  # 0.50 s old: levelling
+        assert tick_at(1.24).startswith("no valid unit positions")  # 0.52 s old
+    finally:
+        ctl.destroy_node()
