@@ -252,8 +252,13 @@ class RigBatch:
         rx, ry = self.x[:, 2], self.x[:, 3]
         angle = np.hypot(rx, ry)
         small = angle < 1e-12
-        s = np.where(small, 0.5, np.sin(0.5 * angle) / np.where(small, 1.0, angle))
-        return np.stack([rx * s, ry * s, np.zeros_like(rx), np.cos(0.5 * angle)], axis=1)
+        if small.any():
+            s = np.where(small, 0.5, np.sin(0.5 * angle) / np.where(small, 1.0, angle))
+        else:  # the same values in fewer operations (a node takes one row per step)
+            s = np.sin(0.5 * angle) / angle
+        q = np.zeros((self.n, 4))
+        q[:, 0], q[:, 1], q[:, 3] = rx * s, ry * s, np.cos(0.5 * angle)
+        return q
 
     @property
     def angular_velocity_rad_s(self) -> np.ndarray:
@@ -428,11 +433,8 @@ def body_rates(
 
     The middle three are ``_rotation_coefficients(a, b)``.
     """
-    return np.stack(
-        [
-            ad + c2 * (-b * b * ad + a * b * bd),
-            bd + c2 * (a * b * ad - a * a * bd),
-            -c1 * (a * bd - b * ad),
-        ],
-        axis=1,
-    )
+    w = np.empty((len(a), 3))  # np.stack costs more than its three columns at N = 1
+    w[:, 0] = ad + c2 * (-b * b * ad + a * b * bd)
+    w[:, 1] = bd + c2 * (a * b * ad - a * a * bd)
+    w[:, 2] = -c1 * (a * bd - b * ad)
+    return w

@@ -102,7 +102,12 @@ class CableRigSimNode(Node):
         self._next_diag_s = 0.0
         self._next_scene_s = 0.0
         self._scene_markers = SceneMarkers()
+        # One message object per topic, filled again at each step (a published message has
+        # been serialised): building rclpy messages afresh is a good part of a step. The
+        # frame and the names are set when they are (here, and on a parameter change).
         self._state_msgs = (Imu(), Vector3Stamped(), JointState())
+        self._clock_msg = Clock()
+        self._label_state_msgs()
         self.status_name = wire.status_name(self.get_fully_qualified_name(), wire.RIG_STATUS)
 
         self._imu_pub = self.create_publisher(Imu, wire.IMU, wire.STREAM_DEPTH)
@@ -172,7 +177,8 @@ class CableRigSimNode(Node):
             t_s = self.sim_time_s
             now = stamp_from_seconds(t_s) if self._clock_pub else self.get_clock().now().to_msg()
             if self._clock_pub is not None:
-                self._clock_pub.publish(Clock(clock=now))
+                self._clock_msg.clock = now
+                self._clock_pub.publish(self._clock_msg)
             self._publish_state(now)
             if self._scene_pubs is not None and t_s >= self._next_scene_s - 1e-9:
                 self._next_scene_s = t_s + 1.0 / self.config.scene_rate_hz
@@ -197,13 +203,14 @@ class CableRigSimNode(Node):
             return stamp_from_seconds(self.sim_time_s)
         return self.get_clock().now().to_msg()
 
-    def _publish_state(self, stamp: Time) -> None:
-        # One message object per topic, filled again at each step: a published message has
-        # been serialised, and building rclpy messages afresh is a good part of a step.
-        rig, (imu, tilt, joints) = self._rig, self._state_msgs
-        imu.header.stamp = tilt.header.stamp = joints.header.stamp = stamp
+    def _label_state_msgs(self) -> None:
+        imu, tilt, joints = self._state_msgs
         imu.header.frame_id = tilt.header.frame_id = self.config.frame_id
         joints.name = list(self.config.joint_names)
+
+    def _publish_state(self, stamp: Time) -> None:
+        rig, (imu, tilt, joints) = self._rig, self._state_msgs
+        imu.header.stamp = tilt.header.stamp = joints.header.stamp = stamp
         o = imu.orientation
         o.x, o.y, o.z, o.w = rig.orientation_xyzw.tolist()
         w = imu.angular_velocity
@@ -394,6 +401,8 @@ class CableRigSimNode(Node):
         names = {p.name for p in params}
         self.config = ros.read(self, RigNodeConfig)
         self._owner.timeout_s = self.config.command_owner_timeout_s
+        with self._lock:  # not while the stepping thread fills them
+            self._label_state_msgs()
         if names & set(PAYLOAD_FIELDS):
             self._change_payload(names)
         self._pending_reset |= (names & RIG_NAMES) - set(PAYLOAD_FIELDS)
