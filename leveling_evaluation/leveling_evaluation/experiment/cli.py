@@ -135,47 +135,21 @@ def run_sweep(
     return doc
 
 
-def run_study(
-    out: Path,
-    spec_path: Path | None,
-    episodes: int | None,
-    seed: int,
-    jobs: int | None,
-    scheduler: str | None,
-    engine: str | None = None,
-) -> dict[str, object]:
-    from .study import run_study as run
+def run_spec_study(command: str, args: argparse.Namespace) -> dict[str, object]:
+    """``study``, ``sessions`` or ``engine-gap`` on the spec of ``args``; prints its table."""
+    from .engine_gap import run_engine_gap
+    from .sessions import run_sessions
+    from .study import run_study
     from .study_spec import load_spec
 
-    doc = run(out, load_spec(spec_path, episodes, engine), seed, jobs, scheduler)
-    print((out / "results.md").read_text(), end="")
-    return doc
-
-
-def run_sessions(
-    out: Path,
-    spec_path: Path | None,
-    episodes: int | None,
-    sessions: int,
-    seed: int,
-    jobs: int | None,
-) -> dict[str, object]:
-    from .sessions import run_sessions as run
-    from .study_spec import load_spec
-
-    doc = run(out, load_spec(spec_path, episodes), sessions, seed, jobs)
-    print((out / "results.md").read_text(), end="")
-    return doc
-
-
-def run_engine_gap(
-    out: Path, spec_path: Path | None, episodes: int | None, seed: int, jobs: int | None
-) -> dict[str, object]:
-    from .engine_gap import run_engine_gap as run
-    from .study_spec import load_spec
-
-    doc = run(out, load_spec(spec_path, episodes), seed, jobs)
-    print((out / "results.md").read_text(), end="")
+    spec = load_spec(args.spec, args.episodes, getattr(args, "engine", None))
+    if command == "study":
+        doc = run_study(args.out, spec, args.seed, args.jobs, args.scheduler)
+    elif command == "sessions":
+        doc = run_sessions(args.out, spec, args.sessions, args.seed, args.jobs)
+    else:
+        doc = run_engine_gap(args.out, spec, args.seed, args.jobs)
+    print((args.out / "results.md").read_text(), end="")
     return doc
 
 
@@ -257,26 +231,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.runs < 2:
                 parser.error("--runs must be at least 2 (the STD needs two runs)")
             run_paper(args.out, args.seed, args.jobs, args.model, args.runs, args.engine)
-        elif args.command == "study":
+        elif args.command in ("study", "sessions", "engine-gap"):
             if args.episodes is not None and args.episodes < 1:
                 parser.error("--episodes must be at least 1")
-            run_study(
-                args.out,
-                args.spec,
-                args.episodes,
-                args.seed,
-                args.jobs,
-                args.scheduler,
-                args.engine,
-            )
-        elif args.command == "sessions":
-            if args.episodes is not None and args.episodes < 1:
-                parser.error("--episodes must be at least 1")
-            run_sessions(args.out, args.spec, args.episodes, args.sessions, args.seed, args.jobs)
-        elif args.command == "engine-gap":
-            if args.episodes is not None and args.episodes < 1:
-                parser.error("--episodes must be at least 1")
-            run_engine_gap(args.out, args.spec, args.episodes, args.seed, args.jobs)
+            run_spec_study(args.command, args)
         elif args.command == "sweep":
             if args.payloads < 1:
                 parser.error("--payloads must be at least 1")

@@ -290,7 +290,9 @@ def parse_spec(doc: dict) -> StudySpec:
         factors=tuple(factors),
         engine=_engine(doc.get("engine", "native")),
         training_stretch_adjustments=_positive_int(
-            {"training_stretch_adjustments": 10, **doc}, "training_stretch_adjustments", 0
+            {"training_stretch_adjustments": StudySpec.training_stretch_adjustments, **doc},
+            "training_stretch_adjustments",
+            0,
         ),
     )
 
