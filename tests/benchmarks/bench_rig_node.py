@@ -14,7 +14,7 @@ alternating, on each engine.
 ``fast_rig``: the real-time factor the node achieves when asked for 25x and 100x
 (``publish_clock``, every topic at its rate, one subscriber each to /clock, rig/imu and
 rig/joint_states), measured from /clock, against the same node taking one step per timer
-tick (the pacing before StepPacer) in the same run.
+tick (the pacing before StepPacer) in the same run: medians of alternating pairs.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import itertools
 import os
 import random
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -138,15 +139,24 @@ def _achieved(rtf: float, one_step_per_tick: bool, seconds: float = 6.0) -> tupl
         rclpy.shutdown()
 
 
-def fast_rig() -> None:
+def fast_rig(rounds: int = 3) -> None:
+    """Alternating runs, medians: the factor one run achieves here varies by a third from
+    minute to minute with the machine's other load; the ratio to the run beside it less."""
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(random.choice(ISOLATED_DOMAIN_IDS))
     for rtf in (25.0, 100.0):
-        paced, paced_cpu = _achieved(rtf, one_step_per_tick=False)
-        single, single_cpu = _achieved(rtf, one_step_per_tick=True)
+        runs = [
+            (*_achieved(rtf, one_step_per_tick=False), *_achieved(rtf, one_step_per_tick=True))
+            for _ in range(rounds)
+        ]
+        paced, paced_cpu, single, single_cpu = (
+            statistics.median(r[i] for r in runs) for i in range(4)
+        )
         print(
             f"asked for {rtf:g}x real time: {paced:.1f}x achieved ({paced_cpu:.0%} of a core); "
-            f"one step per tick {single:.1f}x ({single_cpu:.0%}): {paced / single:.1f}x faster"
+            f"one step per tick {single:.1f}x ({single_cpu:.0%}): "
+            f"{statistics.median(r[0] / r[2] for r in runs):.1f}x faster (medians of {rounds} "
+            f"alternating pairs; achieved {', '.join(f'{r[0]:.1f}' for r in runs)}x)"
         )
 
 

@@ -14,6 +14,7 @@ import rclpy
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -21,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 def main() -> None:
     stop: list[int] = []
     signal.signal(signal.SIGINT, lambda signum, _frame: stop.append(signum))
-    rclpy.init(args=sys.argv)
+    rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)  # ours: above
     node = rclpy.create_node("leveling_controller")
     node.create_subscription(
         Vector3Stamped, "/rig/inclination", lambda _m: None, qos_profile_sensor_data
@@ -29,7 +30,8 @@ def main() -> None:
     node.create_subscription(JointState, "/rig/joint_states", lambda _m: None, 10)
     commands = node.create_publisher(Float64MultiArray, "/rig/position_commands", 10)
     rate_hz = node.declare_parameter("rate_hz", 50.0).value
-    node.create_timer(1.0 / rate_hz, lambda: commands.publish(Float64MultiArray(data=[0.0, 0.0])))
+    command = Float64MultiArray(data=[0.0, 0.0])  # one message, as the controller does
+    node.create_timer(1.0 / rate_hz, lambda: commands.publish(command))
     executor = EventsExecutor()
     executor.add_node(node)
     while not stop:
