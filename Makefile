@@ -51,7 +51,8 @@ soak: venv
 # MuJoCo (the protocol, the sweep, four study conditions and the nominal pairs on both engines
 # with static sensing: engine-gap). The studies resume from out/
 # (docs/study.md); a change of the simulating code or the model reruns them whole. About 15
-# minutes native with the sessions, and 60 on MuJoCo, on 2 cores (76 in all, measured).
+# minutes native with the sessions, and 60 on MuJoCo, on 2 cores (76 and 80 in all, measured
+# on two days).
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
 	$(VENV)/bin/leveling-experiment paper --out out/paper
