@@ -114,19 +114,9 @@ def output_values_m(
     return np.asarray(u_mm_, dtype=float) * 1e-3
 
 
-def output_message(
-    values_m: np.ndarray, template: Float64MultiArray | None = None
-) -> Float64MultiArray:
-    """/leveling/output with its layout labelled: one dimension, its label lists the fields.
-
-    With ``template`` (an earlier output message) only its data are replaced: a publisher
-    serialises a message when it publishes, so one object serves every publication, and a
-    controller spares building the layout at every decision.
-    """
-    if template is not None:
-        template.data = values_m.tolist()
-        return template
-    msg = Float64MultiArray(data=values_m.tolist())
+def output_message(values_m: np.ndarray) -> Float64MultiArray:
+    """/leveling/output with its layout labelled: one dimension, its label lists the fields."""
+    msg = Float64MultiArray(data=[float(v) for v in values_m])
     label = ",".join(OUTPUT_LABELS)
     msg.layout.dim = [MultiArrayDimension(label=label, size=len(OUTPUT_LABELS), stride=6)]
     return msg

@@ -275,7 +275,7 @@ class LevelingControllerNode(LifecycleNode):
         # One message of each kind serves every publication (a publisher serialises it at
         # once): building a message costs more than the policy's decision at 50 Hz.
         self._target_msg = Float64MultiArray(data=[0.0, 0.0])
-        self._output_msg: Float64MultiArray | None = None
+        self._output_msg = wire.output_message(np.zeros(len(wire.OUTPUT_LABELS)))
         self._last_decision: Decision | None = None
         self._next_diag_s = -math.inf
         self._diag_pub = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS, 10)
@@ -499,7 +499,7 @@ class LevelingControllerNode(LifecycleNode):
             self._release()  # after the stop: the rig is free
         if decision.u_mm is not None and decision.u_interval_mm is not None:
             values_m = wire.output_values_m(decision.u_mm, *decision.u_interval_mm)
-            self._output_msg = wire.output_message(values_m, self._output_msg)
+            self._output_msg.data = values_m.tolist()  # the labelled layout stays
             self._out_pub.publish(self._output_msg)
             self._published["outputs"] += 1
         previous = self._last_decision

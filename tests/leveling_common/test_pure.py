@@ -54,9 +54,6 @@ def test_output_message_is_labelled_in_its_layout() -> None:
     msg = wire.output_message(values)
     assert wire.output_labels(msg) == wire.OUTPUT_LABELS
     assert msg.layout.dim[0].size == 6 and list(msg.data) == values.tolist()
-    again = wire.output_message(values[::-1], template=msg)  # the controller's reuse
-    assert again is msg and list(again.data) == values[::-1].tolist()
-    assert wire.output_labels(again) == wire.OUTPUT_LABELS
 
 
 @dataclass

@@ -41,9 +41,8 @@ def main() -> None:
     events += [(total_s / 3, "sensor restart"), (2 * total_s / 3, "rig restart")]
     events.sort()
     print(
-        f"soak: {args.minutes:g} min at real_time_factor {args.rtf:g} on the {args.engine} engine, "
-        f"domain {domain_id}, "
-        f"{len(events)} events, logs and bag in {folder}",
+        f"soak: {args.minutes:g} min at real_time_factor {args.rtf:g} on the {args.engine} "
+        f"engine, domain {domain_id}, {len(events)} events, logs and bag in {folder}",
         flush=True,
     )
     operator = None
