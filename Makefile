@@ -55,12 +55,14 @@ soak: venv
 # on two days).
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
-	$(VENV)/bin/leveling-experiment paper --out out/paper
-	$(VENV)/bin/leveling-experiment sweep --out out/sweep
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment paper --out out/paper
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment sweep --out out/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --out out/study
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment sessions --out out/sessions
-	$(VENV)/bin/leveling-experiment paper --engine mujoco --out out/mujoco/paper
-	$(VENV)/bin/leveling-experiment sweep --engine mujoco --out out/mujoco/sweep
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment paper --engine mujoco \
+		--out out/mujoco/paper
+	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment sweep --engine mujoco \
+		--out out/mujoco/sweep
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment study --spec $(MUJOCO_STUDY) \
 		--out out/mujoco/study
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment engine-gap --out out/mujoco/engine_gap

@@ -24,7 +24,6 @@ re-enabled), DISABLED (switched off: units stopped).
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum, StrEnum
@@ -137,31 +136,59 @@ class Decision:
 
 
 class MovingAverage:
-    """Mean of the samples in (t - window, t]; warm once it has covered ``warmup_s``."""
+    """N moving averages as arrays: row i is the mean of its samples in (t - window_s[i], t]
+    of its newest sample t, and is warm once it has covered warmup_s[i] since it was empty.
 
-    def __init__(self, window_s: float, warmup_s: float) -> None:
+    ``window_s`` and ``warmup_s`` (N,) may be replaced at any time (a new tuning keeps the
+    samples). Rows never depend on one another.
+    """
+
+    _SLOTS = 16  # samples each row holds before the arrays grow
+
+    def __init__(self, window_s: np.ndarray, warmup_s: np.ndarray) -> None:
+        n = len(window_s)
         self.window_s, self.warmup_s = window_s, warmup_s
-        self._samples: deque[tuple[float, np.ndarray]] = deque()
-        self._start_s = 0.0
+        self._times = np.full((n, self._SLOTS), -math.inf)
+        self._values = np.zeros((n, self._SLOTS, 2))
+        self._newest_s = np.full(n, -math.inf)
+        self._start_s = np.zeros(n)
+        self._filled = np.zeros(n, dtype=bool)
 
-    def clear(self) -> None:
-        self._samples.clear()
+    def clear(self, rows: np.ndarray) -> None:
+        """Empty the rows of the mask ``rows`` (N,)."""
+        if not rows.any():
+            return
+        self._times[rows] = -math.inf
+        self._filled[rows] = False
 
-    def add(self, t_s: float, theta_deg: np.ndarray) -> None:
-        if self._samples and t_s < self._samples[-1][0]:
-            self.clear()  # time went backwards (simulation reset): start over
-        if not self._samples:
-            self._start_s = t_s
-        self._samples.append((t_s, theta_deg))
-        while self._samples[0][0] <= t_s - self.window_s + 1e-9:
-            self._samples.popleft()
+    def add(self, rows: np.ndarray, t_s: float, theta_deg: np.ndarray) -> None:
+        """Append sample theta_deg[i] (N, 2) at t_s to every row i of the mask ``rows``."""
+        back = rows & self._filled & (t_s < self._newest_s)
+        self.clear(back)  # time went backwards (simulation reset): start over
+        self._start_s = np.where(rows & ~self._filled, t_s, self._start_s)
+        idx = np.flatnonzero(rows)
+        slot = np.argmin(self._times[idx], axis=1)  # oldest (or an empty) slot
+        if np.any(self._times[idx, slot] > t_s - self.window_s[idx] + 1e-9):
+            grow = np.full(self._times.shape, -math.inf)  # all slots in use
+            self._times = np.concatenate([self._times, grow], axis=1)
+            self._values = np.concatenate([self._values, np.zeros((*grow.shape, 2))], axis=1)
+            slot = np.argmin(self._times[idx], axis=1)
+        self._times[idx, slot] = t_s
+        self._values[idx, slot] = theta_deg[idx]
+        self._newest_s[idx] = t_s
+        self._filled[idx] = True
 
-    def warm(self, t_s: float) -> bool:
-        return bool(self._samples) and t_s - self._start_s >= self.warmup_s - 1e-9
+    def warm(self, t_s: float) -> np.ndarray:
+        """Rows (N,) that hold samples and have covered their warm-up by t_s."""
+        warm: np.ndarray = self._filled & (t_s - self._start_s >= self.warmup_s - 1e-9)
+        return warm
 
     def mean(self) -> np.ndarray:
-        theta_deg: np.ndarray = np.mean([theta for _, theta in self._samples], axis=0)
-        return theta_deg
+        """The means (N, 2) of the samples within each row's window of its newest one."""
+        inside = self._times > (self._newest_s - self.window_s)[:, None] + 1e-9
+        total = np.sum(np.where(inside[..., None], self._values, 0.0), axis=1)
+        mean_deg: np.ndarray = total / np.maximum(np.sum(inside, axis=1), 1)[:, None]
+        return mean_deg
 
 
 class Reason(IntEnum):
@@ -215,7 +242,6 @@ class PolicyBatch:
     another. The logic is :class:`LevelingPolicy`'s (which is this class with N = 1).
     """
 
-    _SLOTS = 16  # samples each moving average holds before it grows
     # One (N,) array per PolicyConfig field, set by reconfigure.
     _step_fraction: np.ndarray
     _filter_window_s: np.ndarray
@@ -246,6 +272,7 @@ class PolicyBatch:
             lower, upper = m.predict_interval(np.zeros(2))
             zero.append(0.5 * (np.asarray(lower, float) + np.asarray(upper, float)))
         self.zero_output_mm = np.array(zero)[self.model_index]
+        self._average = MovingAverage(np.zeros(n), np.zeros(n))  # tuned by reconfigure
         self.reconfigure(configs)
         self.state = np.full(n, _HOLD if enabled else _DISABLED)
         self.reason = np.full(n, int(Reason.WAITING if enabled else Reason.DISABLED_AT_START))
@@ -255,11 +282,6 @@ class PolicyBatch:
         self._stop_pending = np.zeros(n, dtype=bool)  # send the current position once
         self._reason_set = np.zeros(n, dtype=bool)
         self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
-        self._times = np.full((n, self._SLOTS), -math.inf)
-        self._values = np.zeros((n, self._SLOTS, 2))
-        self._newest_s = np.full(n, -math.inf)
-        self._start_s = np.zeros(n)
-        self._filled = np.zeros(n, dtype=bool)
 
     @property
     def n(self) -> int:
@@ -270,40 +292,11 @@ class PolicyBatch:
         self.configs = list(configs)
         for name in _CONFIG_FIELDS:
             setattr(self, f"_{name}", np.array([getattr(c, name) for c in configs], float))
-
-    # ----------------------------------------------------------------- moving average
-    def _clear(self, rows: np.ndarray) -> None:
-        if not rows.any():
-            return
-        self._times[rows] = -math.inf
-        self._filled[rows] = False
-
-    def _add(self, rows: np.ndarray, t_s: float, theta: np.ndarray) -> None:
-        """Append a sample to the rows' averages over (t - window, t]."""
-        back = rows & self._filled & (t_s < self._newest_s)
-        self._clear(back)  # time went backwards (simulation reset): start over
-        self._start_s = np.where(rows & ~self._filled, t_s, self._start_s)
-        idx = np.flatnonzero(rows)
-        slot = np.argmin(self._times[idx], axis=1)  # oldest (or an empty) slot
-        if np.any(self._times[idx, slot] > t_s - self._filter_window_s[idx] + 1e-9):
-            grow = np.full((self.n, self._times.shape[1]), -math.inf)  # all slots in use
-            self._times = np.concatenate([self._times, grow], axis=1)
-            self._values = np.concatenate([self._values, np.zeros((*grow.shape, 2))], axis=1)
-            slot = np.argmin(self._times[idx], axis=1)
-        self._times[idx, slot] = t_s
-        self._values[idx, slot] = theta[idx]
-        self._newest_s[idx] = t_s
-        self._filled[idx] = True
-
-    def _warm(self, t_s: float) -> np.ndarray:
-        return self._filled & (t_s - self._start_s >= self._warmup_s - 1e-9)
+        self._average.window_s, self._average.warmup_s = self._filter_window_s, self._warmup_s
 
     def filtered_deg(self) -> np.ndarray:
         """The averages (N, 2) of the samples within each row's window of its newest one."""
-        inside = self._times > (self._newest_s - self._filter_window_s)[:, None] + 1e-9
-        total = np.sum(np.where(inside[..., None], self._values, 0.0), axis=1)
-        mean_deg: np.ndarray = total / np.maximum(np.sum(inside, axis=1), 1)[:, None]
-        return mean_deg
+        return self._average.mean()
 
     # ----------------------------------------------------------------- inputs
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
@@ -329,7 +322,7 @@ class PolicyBatch:
                 self._trip(trip, Reason.SPIKE_FAULT)
             use = open_ & ~spike
         if use.any():
-            self._add(use, t_s, theta_deg)
+            self._average.add(use, t_s, theta_deg)
             self.last_sample_s = np.where(use, t_s, self.last_sample_s)
             self._new_sample |= use
         return use
@@ -356,10 +349,10 @@ class PolicyBatch:
         age_s = t_s - self.last_sample_s  # NaN: no sample yet (no comparison holds)
         timely = live & (age_s <= self._sample_timeout_s)
         placed = timely & pos_ok
-        rest = placed & self._warm(t_s)
+        rest = placed & self._average.warm(t_s)
         if (live & ~rest).any():  # some row holds; the order of the reasons matters
             stale = live & (age_s > self._sample_timeout_s)
-            self._clear(stale)
+            self._average.clear(stale)
             for rows, why in (
                 (live & np.isnan(age_s), Reason.WAITING),
                 (stale, Reason.STALE),
@@ -444,7 +437,7 @@ class PolicyBatch:
 
     def _trip(self, rows: np.ndarray, why: Reason) -> None:
         if rows.any():
-            self._clear(rows)
+            self._average.clear(rows)
             self._stop(rows, _FAULT, why)
 
     def _stop(self, rows: np.ndarray, state: int, why: Reason) -> None:

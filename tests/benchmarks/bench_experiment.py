@@ -1,34 +1,42 @@
-"""Lockstep runner throughput: episodes per second, one process and over the process pool.
+"""The experiments' runner (`leveling-experiment paper`, `sweep`) against the per-episode
+lockstep path it replaced, in the same run, one process each (``jobs=1``).
 
-An episode is the paper protocol's: 30 s simulated from (5.8, 2.7) deg with the shipped
-T2FNN, rig physics at 10 ms, sensor at 20 Hz, controller at 50 Hz.
+An episode is the paper protocol's: 30 s simulated from one of its four starts with the
+shipped networks, rig physics at 10 ms, sensor at 20 Hz, controller at 50 Hz. The runner
+batches the runs (episodes.simulate); the baseline runs one `lockstep.run_episode` each.
 """
 
 from __future__ import annotations
 
-import os
 import time
 
+from leveling_evaluation.episodes import _reference_simulate
 from leveling_evaluation.experiment.paper import paper_specs
-from leveling_evaluation.experiment.runs import RunSpec, run_all, run_one
+from leveling_evaluation.experiment.runs import run_all, run_one
+from leveling_evaluation.experiment.sweep import sweep_specs
+
+
+def _cpu_s(run: object) -> float:
+    start = time.process_time()
+    run()  # type: ignore[operator]
+    return time.process_time() - start
 
 
 def main() -> None:
-    spec = RunSpec("t2fnn", (5.8, 2.7), seed=1)
-    run_one(spec)  # warm: model load and code paths
-    n = 10
-    start = time.perf_counter()
-    for i in range(n):
-        run_one(RunSpec("t2fnn", (5.8, 2.7), seed=i))
-    one = n / (time.perf_counter() - start)
-    print(f"lockstep episodes, one process:   {one:6.2f} /s  ({30.0 * one:6.0f}x real time)")
-    jobs = os.cpu_count() or 1
     specs = paper_specs(seed=9)
-    start = time.perf_counter()
-    run_all(specs, jobs, "bench")
-    wall = time.perf_counter() - start
+    run_one(specs[0])  # warm: model loads and code paths
+    alone = _cpu_s(lambda: [_reference_simulate([s.episode()]) for s in specs])
+    batched = _cpu_s(lambda: run_all(specs, 1, "bench"))
     print(
-        f"paper protocol (40 episodes) over {jobs} processes: {wall:5.1f} s, {len(specs) / wall:6.2f} episodes/s"
+        f"paper protocol ({len(specs)} runs of 30 s), CPU s: per-episode path {alone:5.1f}, "
+        f"runner {batched:5.1f} ({alone / batched:4.1f}x; "
+        f"{30.0 * len(specs) / batched:5.0f}x real time)"
+    )
+    sweep = sweep_specs(40, seed=3)  # T2FNN, T1FNN and the PI baseline per payload
+    batched = _cpu_s(lambda: run_all(sweep, 1, "bench"))
+    print(
+        f"sweep, {len(sweep)} runs (40 payloads x 3 controllers): runner {batched:5.1f} CPU s, "
+        f"{len(sweep) / batched:5.1f} runs/s on one core"
     )
 
 

@@ -49,11 +49,15 @@ def test_static_sensing_reads_the_true_tilt_mid_motion(engine: str) -> None:
 
 
 def _result(true_deg: np.ndarray) -> BatchResult:
+    settle = np.full(true_deg.shape[0], 3.0)
     return BatchResult(
         t_s=np.arange(true_deg.shape[1]) * 0.1,
         true_deg=true_deg,
-        settle_s=np.full(true_deg.shape[0], 3.0),
+        unit_pos_m=np.zeros_like(true_deg),
+        settle_s=settle,
+        settle_measured_s=settle,
         final_true_deg=true_deg[:, -1],
+        travel_m=np.zeros(true_deg.shape[0]),
     )
 
 

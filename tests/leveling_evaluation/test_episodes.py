@@ -6,8 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from leveling_evaluation.episodes import EpisodeSpec, _reference_simulate, simulate
+from angle_sensor_sim.model import Inclinometer
+from cable_rig_sim.engines import make_rig
+from leveling_controller.policy import Decision, State
+from leveling_evaluation.baseline import CrossedPI, PIConfig
+from leveling_evaluation.episodes import EpisodeSpec, _reference_simulate, network, simulate
 from leveling_evaluation.experiment.runs import RunSpec, run_one
+from leveling_evaluation.lockstep import run_episode, run_loop
 
 pytestmark = pytest.mark.slow  # closed-loop episodes
 
@@ -38,14 +43,121 @@ def mixed_specs(duration_s: float = 8.0) -> list[EpisodeSpec]:
     ]
 
 
-def test_a_spec_gives_what_the_experiment_runner_gives() -> None:
-    spec = EpisodeSpec("t2fnn", (5.8, 2.7), seed=3, noise_std_deg=0.05, duration_s=10.0)
-    ref = run_one(RunSpec("t2fnn", (5.8, 2.7), 3, noise_std_deg=0.05, duration_s=10.0))
-    got = simulate([spec])
-    np.testing.assert_array_equal(got.t_s, ref.t_s)
-    np.testing.assert_array_equal(got.true_deg[0], ref.true_deg)
-    assert got.settle_s[0] == (np.inf if ref.settle_s is None else ref.settle_s)
-    np.testing.assert_array_equal(got.final_true_deg[0], ref.final_true_deg)
+def test_a_run_gives_what_the_per_episode_lockstep_path_gives() -> None:
+    """run_one (the paper protocol's and the sweep's runner, on the batched engine) against
+    one lockstep episode: the same trajectory, settling (true and measured) and travel."""
+    run = RunSpec("t2fnn", (5.8, 2.7), 3, noise_std_deg=0.05, duration_s=10.0)
+    got = run_one(run)
+    ref = run_episode(network("", "t2fnn"), run.episode().episode_config())
+    every = round(0.1 / ref.t_s[0])
+    np.testing.assert_array_equal(got.t_s, ref.t_s[every - 1 :: every])
+    np.testing.assert_array_equal(got.true_deg, ref.true_deg[every - 1 :: every])
+    np.testing.assert_array_equal(got.unit_pos_mm, ref.unit_pos_m[every - 1 :: every] * 1e3)
+    assert got.settle_s == ref.settling_time_s() and got.settle_s is not None
+    assert got.settle_measured_s == ref.settling_time_s(measured=True)
+    assert got.settle_measured_s is not None and got.settle_measured_s != got.settle_s
+    travel_m = np.max(np.abs(ref.unit_pos_m[-1] - ref.unit_pos_m[0]))
+    assert got.travel_floor_s == travel_m / 0.01 and got.travel_floor_s > 1.0
+    assert got.final_true_deg == tuple(ref.final_true_deg)
+
+
+class ScalarPI:
+    """The baseline as one controller of plain Python and numpy, written apart from
+    baseline.CrossedPI: the brute-force reference of its arrays."""
+
+    def __init__(self) -> None:
+        self.cfg = PIConfig()
+        self.samples: list[tuple[float, np.ndarray]] = []
+        self.start_s = 0.0
+        self.integral_mm: np.ndarray | None = None
+        self.last_s = 0.0
+        self.fault = False
+        self.fresh = False
+
+    def add_sample(self, t_s: float, theta_deg: object) -> bool:
+        theta = np.asarray(theta_deg, dtype=float)
+        if not np.all(np.isfinite(theta)) or self.fault:
+            return False
+        if not self.samples:
+            self.start_s = t_s
+        window = self.cfg.filter_window_s
+        self.samples = [(t, v) for t, v in self.samples if t > t_s - window + 1e-9]
+        self.samples.append((t_s, theta))
+        self.fresh = True
+        return True
+
+    def step(self, t_s: float, unit_pos_m: object) -> Decision:
+        cfg = self.cfg
+        pos_mm = np.asarray(unit_pos_m, dtype=float) * 1e3
+        warm = self.samples and t_s - self.start_s >= cfg.filter_window_s - 1e-9
+        if self.fault or not self.fresh or not warm:
+            return Decision(None, State.HOLD, "waiting")
+        self.fresh = False
+        theta = np.mean([v for _, v in self.samples], axis=0)
+        if np.max(np.abs(theta)) > cfg.fault_limit_deg:
+            self.fault = True
+            return Decision(pos_mm * 1e-3, State.FAULT, "tilt outside the range")
+        if self.integral_mm is None:
+            self.integral_mm, self.last_s = pos_mm.copy(), t_s
+        dt, self.last_s = t_s - self.last_s, t_s
+        self.integral_mm = self.integral_mm - cfg.ki_mm_per_deg_s * theta[::-1] * dt
+        lead = cfg.speed_limit_mm_s * cfg.lead_s
+        limited = np.clip(self.integral_mm, pos_mm - lead, pos_mm + lead)
+        self.integral_mm = np.clip(limited, -cfg.stroke_mm, cfg.stroke_mm)
+        return Decision(self.integral_mm * 1e-3, State.LEVELING, "PI")
+
+
+def test_the_baseline_on_the_batched_engine_equals_a_plain_reference() -> None:
+    """The PI rows of a batch against the scalar reference in the per-episode loop, and
+    against themselves in another batch (PI rows share no arithmetic: bit for bit)."""
+    specs = [
+        EpisodeSpec("pi", (5.8, 2.7), seed=1, duration_s=12.0),
+        EpisodeSpec("pi", (-4.0, 3.0), seed=2, payload_mass_kg=30.0, duration_s=12.0),
+        EpisodeSpec("t2fnn", (-4.0, 3.0), seed=2, payload_mass_kg=30.0, duration_s=12.0),
+    ]
+    batched = simulate(specs)
+    for i in (0, 1):
+        c = specs[i].episode_config()
+        ref = run_loop(
+            make_rig(c.engine, c.rig, c.seed),
+            Inclinometer(c.sensor, seed=c.seed),
+            ScalarPI(),
+            c.duration_s,
+            c.physics_dt_s,
+            c.control_rate_hz,
+        )
+        every = round(0.1 / c.physics_dt_s)
+        # The means are summed in another order: equal to rounding, which the loop damps.
+        np.testing.assert_allclose(
+            batched.true_deg[i], ref.true_deg[every - 1 :: every], rtol=0, atol=ROUNDING_DEG
+        )
+        assert batched.settle_s[i] == ref.settling_time_s() <= 12.0
+        alone = simulate(specs[i : i + 1])
+        np.testing.assert_array_equal(alone.true_deg[0], batched.true_deg[i])
+    # The same payload and seed, another controller: another trajectory.
+    assert np.abs(batched.true_deg[1] - batched.true_deg[2]).max() > 0.05
+
+
+def test_the_baseline_latches_a_fault_and_rejects_bad_samples() -> None:
+    pi = CrossedPI(3)
+    theta = np.array([[7.0, 0.0], [1.0, -1.0], [np.nan, 0.0]])
+    used = pi.add_samples(0.0, theta, np.ones(3, dtype=bool))
+    assert used.tolist() == [True, True, False]
+    pos = np.array([[0.01, 0.0], [0.0, 0.02], [0.0, 0.0]])
+    for t in (0.1, 0.2, 0.3, 0.4):  # warming up: no command
+        assert np.isnan(pi.step(t, pos, np.ones(3, dtype=bool)).target_m).all()
+    pi.add_samples(0.5, theta, np.ones(3, dtype=bool))
+    target = pi.step(0.5, pos, np.ones(3, dtype=bool)).target_m
+    np.testing.assert_allclose(target[0], pos[0])  # beyond 6 deg: stop where it is
+    np.testing.assert_allclose(target[1], pos[1])  # first step: the integrator starts there
+    assert np.isnan(target[2]).all()  # no usable sample yet
+    only_first = np.array([True, False, False])
+    assert not pi.add_samples(0.6, np.zeros((3, 2)), only_first).any()  # latched
+    pi.add_samples(0.7, theta, np.ones(3, dtype=bool))
+    later = pi.step(0.7, pos, np.ones(3, dtype=bool)).target_m
+    assert np.isnan(later[0]).all()
+    # 0.2 s of the integral of (theta_y, theta_x) = (-1, 1) deg at 5 mm/(deg s): +1, -1 mm.
+    np.testing.assert_allclose(later[1], pos[1] + [0.001, -0.001])
 
 
 def test_a_batched_episode_equals_the_same_episode_run_alone() -> None:
@@ -85,7 +197,7 @@ def test_the_added_uncertainties_reach_the_episode() -> None:
 
 
 def test_bad_specs_are_refused() -> None:
-    with pytest.raises(ValueError, match="network"):
+    with pytest.raises(ValueError, match="controller"):
         EpisodeSpec("pid", (1.0, 1.0))
     with pytest.raises(ValueError, match="duration_s"):
         simulate([EpisodeSpec("t2fnn", (1.0, 1.0)), EpisodeSpec("t2fnn", (1.0, 1.0), duration_s=5)])

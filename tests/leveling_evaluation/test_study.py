@@ -35,7 +35,7 @@ def stub_simulate(specs, sample_period_s: float = 0.1) -> BatchResult:
     rows = []
     for s in specs:
         rng = np.random.default_rng(s.seed)
-        share = T2_NOISE_SHARE if s.network == "t2fnn" else 1.0
+        share = T2_NOISE_SHARE if s.controller == "t2fnn" else 1.0
         scale = share * (s.noise_std_deg + 0.01 * s.wind_force_std_n) * s.payload_mass_kg / 50.0
         theta = np.outer(np.exp(-t / 1.5), s.initial_deg) + scale * rng.normal(size=(k, 2))
         theta += np.array(s.bias_deg)
@@ -44,11 +44,16 @@ def stub_simulate(specs, sample_period_s: float = 0.1) -> BatchResult:
             0.0 if outside.size == 0 else (math.inf if outside[-1] == k - 1 else t[outside[-1] + 1])
         )
         rows.append((theta, settle))
+    true = np.stack([r[0] for r in rows])
+    settle = np.array([r[1] for r in rows])
     return BatchResult(
         t_s=t,
-        true_deg=np.stack([r[0] for r in rows]),
-        settle_s=np.array([r[1] for r in rows]),
-        final_true_deg=np.stack([r[0][-1] for r in rows]),
+        true_deg=true,
+        unit_pos_m=np.zeros_like(true),
+        settle_s=settle,
+        settle_measured_s=settle,
+        final_true_deg=true[:, -1],
+        travel_m=np.zeros(len(rows)),
     )
 
 
@@ -156,7 +161,8 @@ def test_summary_of_exactly_scaled_pairs() -> None:
         true = np.empty((80, 30, 2))
         true[0::2], true[1::2] = common + share * noise, common + noise
         settle = np.tile([3.0, 4.0], 40)
-        result = BatchResult(np.arange(30) * 0.1, true, settle, true[:, -1])
+        zero = np.zeros(80)
+        result = BatchResult(np.arange(30) * 0.1, true, 0 * true, settle, settle, true[:, -1], zero)
         rec = study.summarise(Condition("nominal", "", None), result, spec, seed=1)
         assert rec["std_ratio"]["estimate"] == pytest.approx(share, rel=1e-12)
         assert rec["std_ratio"]["ci95"] == pytest.approx([share, share], rel=1e-9)
@@ -177,8 +183,8 @@ def test_pairs_differ_only_by_network_and_draw_within_the_level() -> None:
     cond = Condition("payload mass", "payload_mass_kg", (20.0, 80.0))
     pairs = [pair_specs(spec, cond, seed=7, index=i) for i in range(spec.episodes)]
     for i, (t2, t1) in enumerate(pairs):
-        assert (t2.network, t1.network) == ("t2fnn", "t1fnn")
-        assert dataclasses.replace(t1, network="t2fnn") == t2
+        assert (t2.controller, t1.controller) == ("t2fnn", "t1fnn")
+        assert dataclasses.replace(t1, controller="t2fnn") == t2
         assert 20.0 <= t2.payload_mass_kg <= 80.0 and t2.noise_std_deg == 0.03
         assert t2.initial_deg == spec.starts_deg[i % 2]
     assert len({p[0].seed for p in pairs}) == spec.episodes

@@ -145,7 +145,7 @@ def write_report(
         "tilt up to 5.8 deg on each axis, sensor noise 0-0.05 deg); every controller sees the "
         "same payloads and noise. The classical baseline is an integral controller on the "
         "crossed axes tuned for the actuators and the nominal gain of 10 mm/deg "
-        "(`leveling_evaluation/leveling_evaluation/experiment/baseline.py`).",
+        "(`leveling_evaluation/leveling_evaluation/baseline.py`).",
         "",
         "| controller | payloads | success within 20 s [Wilson 95 %] | median settling (s) [95 % CI] | p90 (s) | max (s) | median excess over floor (s) |",
         "|---|---|---|---|---|---|---|",

@@ -1,4 +1,5 @@
-"""One closed-loop run per spec, many in parallel over processes, with a progress bar."""
+"""Closed-loop runs per spec on the batched engine, in chunks over processes, with a
+progress bar."""
 
 from __future__ import annotations
 
@@ -6,23 +7,19 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from functools import cache
 
 import numpy as np
 
-from angle_sensor_sim.model import Inclinometer, InclinometerParams
-from cable_rig_sim.engines import make_rig
 from cable_rig_sim.params import RigParams
-from leveling_controller.policy import InverseModel, load_inverse_model
-from leveling_evaluation.lockstep import EpisodeConfig, run_episode, run_loop
+from leveling_evaluation.episodes import CONTROLLERS, EpisodeSpec, simulate
 
-from .baseline import CrossedPI
+__all__ = ["CONTROLLERS", "RunResult", "RunSpec", "run_all", "run_one"]
 
-CONTROLLERS = ("t2fnn", "t1fnn", "pi")
 SAMPLE_PERIOD_S = 0.1  # time series kept per run, for figures and the STD of Fig 8
+CHUNKS_PER_JOB = 4  # batches per process: large enough to batch, enough for the progress bar
 
 
 @dataclass(frozen=True)
@@ -40,6 +37,20 @@ class RunSpec:
     engine: str = "native"  # the rig's engine (cable_rig_sim.engines)
     tags: dict[str, object] = field(default_factory=dict)
 
+    def episode(self) -> EpisodeSpec:
+        """The episode of this run (episodes.simulate's spec)."""
+        return EpisodeSpec(
+            self.controller,
+            self.initial_deg,
+            seed=self.seed,
+            model_path=self.model_path,
+            payload_mass_kg=self.payload_mass_kg,
+            cog_depth_m=self.cog_depth_m,
+            noise_std_deg=self.noise_std_deg,
+            duration_s=self.duration_s,
+            engine=self.engine,
+        )
+
 
 @dataclass(frozen=True)
 class RunResult:
@@ -55,68 +66,69 @@ class RunResult:
     unit_pos_mm: np.ndarray  # (K, 2)
 
 
-@cache
-def _network(model_path: str, network: str) -> InverseModel:
-    return load_inverse_model(model_path or None, network)
+def _seconds(value: float) -> float | None:
+    return None if math.isinf(value) else float(value)
+
+
+def _run_chunk(specs: Sequence[RunSpec]) -> list[RunResult]:
+    """Runs of one duration as one batch (episodes.simulate)."""
+    batch = simulate([s.episode() for s in specs], SAMPLE_PERIOD_S)
+    speed_mps = RigParams().unit_speed_limit_mps  # the runs do not vary the units
+    return [
+        RunResult(
+            spec,
+            _seconds(batch.settle_s[i]),
+            _seconds(batch.settle_measured_s[i]),
+            (float(batch.final_true_deg[i, 0]), float(batch.final_true_deg[i, 1])),
+            float(batch.travel_m[i]) / speed_mps,
+            batch.t_s.copy(),
+            batch.true_deg[i],
+            batch.unit_pos_m[i] * 1e3,
+        )
+        for i, spec in enumerate(specs)
+    ]
 
 
 def run_one(spec: RunSpec) -> RunResult:
-    """Run one spec in this process (the pure lockstep path: no ROS)."""
-    rig = RigParams(
-        payload_mass_kg=spec.payload_mass_kg,
-        cog_offset_m=(0.0, 0.0, -spec.cog_depth_m),
-        initial_tilt_deg=spec.initial_deg,
-    )
-    sensor = InclinometerParams(noise_std_deg=spec.noise_std_deg)
-    config = EpisodeConfig(
-        rig=rig, sensor=sensor, duration_s=spec.duration_s, seed=spec.seed, engine=spec.engine
-    )
-    if spec.controller == "pi":
-        result = run_loop(
-            make_rig(spec.engine, rig, spec.seed),
-            Inclinometer(sensor, seed=spec.seed),
-            CrossedPI(),
-            spec.duration_s,
-            config.physics_dt_s,
-            config.control_rate_hz,
-        )
-    else:
-        result = run_episode(_network(spec.model_path, spec.controller), config)
-    every = max(1, round(SAMPLE_PERIOD_S / config.physics_dt_s))
-    settle = result.settling_time_s()
-    settle_measured = result.settling_time_s(measured=True)
-    travel_m = float(np.max(np.abs(result.unit_pos_m[-1] - result.unit_pos_m[0])))
-    return RunResult(
-        spec,
-        None if math.isinf(settle) else settle,
-        None if math.isinf(settle_measured) else settle_measured,
-        (float(result.final_true_deg[0]), float(result.final_true_deg[1])),
-        travel_m / rig.unit_speed_limit_mps,
-        result.t_s[every - 1 :: every].copy(),
-        result.true_deg[every - 1 :: every].copy(),
-        result.unit_pos_m[every - 1 :: every] * 1e3,
-    )
+    """Run one spec in this process (no ROS)."""
+    return _run_chunk([spec])[0]
 
 
 def run_all(
     specs: Iterable[RunSpec], jobs: int | None = None, label: str = "runs"
 ) -> list[RunResult]:
-    """Run every spec, in parallel over ``jobs`` processes (default: all cores), in order."""
+    """Run every spec, in batches (about CHUNKS_PER_JOB per process) over ``jobs`` processes
+    (default: all cores), in order. A run's numbers do not depend on its chunk (to the rounding of the
+    network's matrix products over a batch, about 1e-13 deg)."""
     specs = list(specs)
     jobs = jobs or os.cpu_count() or 1
-    results: list[RunResult] = []
-    start = time.monotonic()
+    by_duration: dict[float, list[int]] = {}
+    for i, s in enumerate(specs):
+        by_duration.setdefault(s.duration_s, []).append(i)
+    size = max(1, math.ceil(len(specs) / (CHUNKS_PER_JOB * jobs)))
+    chunks = [
+        rows[k : k + size] for rows in by_duration.values() for k in range(0, len(rows), size)
+    ]
+    results: list[RunResult | None] = [None] * len(specs)
+    done, start = 0, time.monotonic()
+
+    def collect(rows: list[int], chunk: list[RunResult]) -> None:
+        nonlocal done
+        for i, r in zip(rows, chunk, strict=True):
+            results[i] = r
+        done += len(rows)
+        progress(label, done, len(specs), start)
+
+    work = [[specs[i] for i in rows] for rows in chunks]
     if jobs == 1:
-        iterator: Iterator[RunResult] = map(run_one, specs)
-        for result in iterator:
-            results.append(result)
-            progress(label, len(results), len(specs), start)
-        return results
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for result in pool.map(run_one, specs, chunksize=1):
-            results.append(result)
-            progress(label, len(results), len(specs), start)
-    return results
+        iterator: Iterator[list[RunResult]] = map(_run_chunk, work)
+        for rows, chunk in zip(chunks, iterator, strict=True):
+            collect(rows, chunk)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            for rows, chunk in zip(chunks, pool.map(_run_chunk, work), strict=True):
+                collect(rows, chunk)
+    return [r for r in results if r is not None]
 
 
 def progress(label: str, done: int, total: int, start: float) -> None:

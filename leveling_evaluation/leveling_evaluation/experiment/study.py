@@ -12,6 +12,7 @@ those. Models of the training-data factor are trained once and cached in DIR/mod
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -205,12 +206,12 @@ def concat_results(parts: list[BatchResult]) -> BatchResult:
     for p in parts[1:]:
         if not np.array_equal(p.t_s, parts[0].t_s):
             raise ValueError("batches of one condition came back with different sample times")
-    return BatchResult(
-        t_s=parts[0].t_s,
-        true_deg=np.concatenate([p.true_deg for p in parts]),
-        settle_s=np.concatenate([p.settle_s for p in parts]),
-        final_true_deg=np.concatenate([p.final_true_deg for p in parts]),
-    )
+    rows = {
+        f.name: np.concatenate([getattr(p, f.name) for p in parts])
+        for f in dataclasses.fields(BatchResult)
+        if f.name != "t_s"
+    }
+    return BatchResult(t_s=parts[0].t_s, **rows)
 
 
 def _model_file(out: Path, spec: StudySpec, seed: int, condition: Condition) -> Path:

@@ -32,7 +32,7 @@ from leveling_evaluation.episodes import EpisodeSpec
 
 DEFAULT_SPEC_PATH = Path(__file__).with_name("study_default.yaml")
 TRAINING_FIELD = "operator_tolerance_deg"
-# EpisodeSpec fields a study may set; the others are the study's own (network, start, seed...).
+# EpisodeSpec fields a study may set; the others are the study's own (controller, start, seed...).
 EPISODE_FIELDS = (
     "payload_mass_kg",
     "cog_depth_m",
