@@ -107,6 +107,7 @@ class MujocoRig:
         self._body_rows = _rows(self._slider_bodies) if self._slider_bodies else None
         m.body_sameframe[self._table] = 0
         self._legs = _rows([m.tendon(f"leg_{c}").id for c in mujoco_model.CORNERS])
+        self._bind()  # before anything below moves the sliders
         self._accel = m.sensor("inclinometer").adr[0]
         self._hook_site = m.site("hook").id
         self._rope = m.body("rope").id
@@ -127,14 +128,27 @@ class MujocoRig:
         self._rest_qpos = self._equilibrium(np.zeros(2))
         self._set_damping()
 
+    def _bind(self) -> None:
+        """Views into the model and data that every MuJoCo step touches, made once: each
+        attribute access of the bindings builds a new wrapper or array (about a
+        microsecond), which the stepping loop would pay tens of times per substep. Again
+        after a copy (`replica`), whose views must be into its own model."""
+        m, d = self.model, self.data
+        self._opt = m.opt
+        self._site_view = m.site_pos[self._site_rows]
+        self._body_view = m.body_pos[self._body_rows] if self._body_rows is not None else None
+        self._leg_length = d.ten_length[self._legs]
+        self._leg_damper = m.tendon_damping[self._legs]
+        self._substep_cache: dict[float, tuple[int, float]] = {}
+
     def _set_sliders(self, slider_m: np.ndarray) -> None:
         self._place_sliders(slider_positions_m(self.params, slider_m))
 
     def _place_sliders(self, pos: np.ndarray) -> None:
         """Slider sites (and their masses) at body-frame positions pos (2, 3)."""
-        self.model.site_pos[self._site_rows] = pos
-        if self._body_rows is not None:
-            self.model.body_pos[self._body_rows] = pos
+        self._site_view[:] = pos
+        if self._body_view is not None:
+            self._body_view[:] = pos
 
     def _generalised_force(self, qpos: np.ndarray) -> np.ndarray:
         """Passive (tendon) minus bias (gravity) forces at rest in configuration qpos."""
@@ -335,6 +349,7 @@ class MujocoRig:
         changes the model's slider sites and leg damping, which `reset` restores only in
         part (the damping follows the legs again from the first step)."""
         twin = copy.deepcopy(self)
+        twin._bind()
         twin._seed = int(seed)
         twin.unit_backlash_mm = float(check_backlash_mm([unit_backlash_mm])[0])
         twin.reset()
@@ -476,41 +491,47 @@ class MujocoRig:
         into a leg force. Halving the step halved it, so it was the discretisation's, not
         the physics' (docs/rig.md "Two engines").
         """
-        m, d = self.model, self.data
-        n_mj = mujoco_model.steps_per_substep(self.params, h_s)
-        m.opt.timestep = h_s / n_mj
+        m, d, opt = self.model, self.data, self._opt
+        if h_s not in self._substep_cache:
+            n = mujoco_model.steps_per_substep(self.params, h_s)
+            self._substep_cache[h_s] = (n, h_s / n)
+        n_mj, opt.timestep = self._substep_cache[h_s]
         self._gust()
-        taut = d.ten_length[self._legs] > self._leg_rest_m
-        m.tendon_damping[self._legs] = self._leg_damping * taut  # tension only
-        m.opt.disableflags |= _SKIPPED_IN_STEPS
+        # Tension only: a slack leg's damper is off (MuJoCo's would push).
+        self._leg_damper[:] = self._leg_damping * (self._leg_length > self._leg_rest_m)
+        opt.disableflags |= _SKIPPED_IN_STEPS
         try:
-            move = self._slider - slider_start_m
-            if not move.any():
+            end = self._slider
+            if end[0] == slider_start_m[0] and end[1] == slider_start_m[1]:
                 if n_mj > 1:
                     mujoco.mj_step(m, d, nstep=n_mj - 1)
-                m.opt.disableflags &= ~_SENSORS
+                opt.disableflags &= ~_SENSORS
                 mujoco.mj_step(m, d)
                 return
             # The sliders move linearly over the substep: each MuJoCo step sees its midpoint.
             frac = (np.arange(n_mj) + 0.5) / n_mj
-            path = slider_start_m + frac[:, None] * move
-            for k, pos in enumerate(path[:, :, None] * self._slider_dirs):  # (n_mj, 2, 3)
-                self._place_sliders(pos)
+            path = slider_start_m + frac[:, None] * (end - slider_start_m)
+            places = path[:, :, None] * self._slider_dirs  # (n_mj, 2, 3)
+            site, body = self._site_view, self._body_view
+            for k in range(n_mj):
+                site[:] = places[k]
+                if body is not None:
+                    body[:] = places[k]
                 if k == n_mj - 1:
-                    m.opt.disableflags &= ~_SENSORS
+                    opt.disableflags &= ~_SENSORS
                 mujoco.mj_step(m, d)
-            self._place_sliders(self._slider[:, None] * self._slider_dirs)
+            self._place_sliders(end[:, None] * self._slider_dirs)
         finally:
-            m.opt.disableflags &= ~_SKIPPED_IN_STEPS
+            opt.disableflags &= ~_SKIPPED_IN_STEPS
 
     def _finish(self, dt_s: float) -> None:
         self._time_s += dt_s
         # Outputs of the state reached, but the sensors as the last step read them.
-        self.model.opt.disableflags |= _SENSORS
+        self._opt.disableflags |= _SENSORS
         try:
             mujoco.mj_forward(self.model, self.data)
         finally:
-            self.model.opt.disableflags &= ~_SENSORS
+            self._opt.disableflags &= ~_SENSORS
 
     def _gust(self) -> None:
         """Random horizontal force on the load's centre of gravity, held over a substep."""
