@@ -6,11 +6,12 @@ payload, start, sensor errors, gusts, seed); `simulate` runs a list of them and 
 build specs and read results. `simulate` steps all episodes of a call at once as arrays
 (cable_rig_sim.batch.RigBatch, angle_sensor_sim.model.InclinometerBatch,
 leveling_controller.policy.PolicyBatch: the same code the nodes and the lockstep runner run
-with N = 1; the classical baseline's rows run baseline.CrossedPI). An episode's numbers depend only on its own spec and seed: they equal the same
-episode run alone, exactly for a batch of the same composition and to rounding (about 1e-13
-deg, from the network's matrix products over the batch) for any other split. On the
-MuJoCo engine (``engine="mujoco"``) the rigs are one MjData each (mujoco_rig.MujocoBatch),
-stepped in turn; the sensors and policies around them are batched the same way.
+with N = 1; the classical baseline's rows run baseline.CrossedPI). An episode's numbers
+depend only on its own spec and seed: they equal the same episode run alone, exactly for a
+batch of the same composition and to rounding (about 1e-13 deg, from the network's matrix
+products over the batch) for any other split. On the MuJoCo engine (``engine="mujoco"``)
+the rigs are one MjData each (mujoco_rig.MujocoBatch), stepped in turn; the sensors and
+policies around them are batched the same way.
 
     result = simulate([EpisodeSpec("t2fnn", (5.8, 2.7), seed=1)])
     result.settle_s[0], result.true_deg[0]        # s, (K, 2) deg every sample_period_s
@@ -176,6 +177,9 @@ def simulate(specs: Sequence[EpisodeSpec], sample_period_s: float = 0.1) -> Batc
     for i, (s, c) in enumerate(zip(specs, configs, strict=True)):
         groups.setdefault((c.engine, c.rig.physics_dt_s, s.controller == "pi"), []).append(i)
     cfg = configs[0]
+    every = max(1, round(sample_period_s / cfg.physics_dt_s))
+    if len(groups) == 1:  # the study's case: no copy
+        return _result(_run_batch(specs, configs), every)
     steps = round(cfg.duration_s / cfg.physics_dt_s)
     shape = (steps, len(specs), 2)
     whole = _Trace(np.empty(steps), np.empty(shape), np.empty(shape), np.empty(shape))
@@ -185,7 +189,7 @@ def simulate(specs: Sequence[EpisodeSpec], sample_period_s: float = 0.1) -> Batc
         for name in ("true_deg", "measured_deg", "unit_pos_m"):
             getattr(whole, name)[:, rows] = getattr(part, name)
         whole.t_s[:] = part.t_s
-    return _result(whole, max(1, round(sample_period_s / cfg.physics_dt_s)))
+    return _result(whole, every)
 
 
 def _configs(specs: Sequence[EpisodeSpec]) -> list[EpisodeConfig]:
