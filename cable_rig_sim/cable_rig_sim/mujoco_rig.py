@@ -128,11 +128,14 @@ class MujocoRig:
         self._rest_qpos = self._equilibrium(np.zeros(2))
         self._set_damping()
 
+    _VIEWS = ("_opt", "_site_view", "_body_view", "_leg_length", "_leg_damper")
+
     def _bind(self) -> None:
         """Views into the model and data that every MuJoCo step touches, made once: each
         attribute access of the bindings builds a new wrapper or array (about a
-        microsecond), which the stepping loop would pay tens of times per substep. Again
-        after a copy (`replica`), whose views must be into its own model."""
+        microsecond), which the stepping loop would pay tens of times per substep. A copy
+        or an unpickled rig makes its own (``__setstate__``): a copied view would be into
+        nothing that steps."""
         m, d = self.model, self.data
         self._opt = m.opt
         self._site_view = m.site_pos[self._site_rows]
@@ -140,6 +143,13 @@ class MujocoRig:
         self._leg_length = d.ten_length[self._legs]
         self._leg_damper = m.tendon_damping[self._legs]
         self._substep_cache: dict[float, tuple[int, float]] = {}
+
+    def __getstate__(self) -> dict[str, object]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def _set_sliders(self, slider_m: np.ndarray) -> None:
         self._place_sliders(slider_positions_m(self.params, slider_m))
@@ -349,7 +359,6 @@ class MujocoRig:
         changes the model's slider sites and leg damping, which `reset` restores only in
         part (the damping follows the legs again from the first step)."""
         twin = copy.deepcopy(self)
-        twin._bind()
         twin._seed = int(seed)
         twin.unit_backlash_mm = float(check_backlash_mm([unit_backlash_mm])[0])
         twin.reset()

@@ -6,9 +6,10 @@ integrator on each crossed axis then gives a first-order loop with time constant
 K_i = 5 mm/(deg s) puts it at 2 s, well below the 1.8 Hz rocking that the 0.5 s angle
 average (the same as the fuzzy policy's) suppresses. A proportional term does not help:
 with K_p = 1 mm/deg the deep-CoG payloads (K about 13 mm/deg) limit-cycle at +-0.3 deg,
-because every jump of the command restarts the rocking, so K_p defaults to 0. Anti-windup: the command is kept within one second of travel of the units (they
-cannot follow faster) and the integrator is back-calculated from it. Safety as the policy:
-non-finite samples are rejected, outside +-6 deg it stops the units and latches.
+because every jump of the command restarts the rocking, so K_p defaults to 0. Anti-windup:
+the command is kept within one second of travel of the units (they cannot follow faster)
+and the integrator is back-calculated from it. Safety as the policy: non-finite samples
+are rejected, outside +-6 deg it stops the units and latches.
 
 N controllers step at once as arrays (rows never depend on one another), as the
 fuzzy policies do, so the batched engine (episodes.simulate) runs the baseline too.

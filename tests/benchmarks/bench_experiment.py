@@ -9,6 +9,7 @@ batches the runs (episodes.simulate); the baseline runs one `lockstep.run_episod
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from leveling_evaluation.episodes import _reference_simulate
 from leveling_evaluation.experiment.paper import paper_specs
@@ -16,9 +17,9 @@ from leveling_evaluation.experiment.runs import run_all, run_one
 from leveling_evaluation.experiment.sweep import sweep_specs
 
 
-def _cpu_s(run: object) -> float:
+def _cpu_s(run: Callable[[], object]) -> float:
     start = time.process_time()
-    run()  # type: ignore[operator]
+    run()
     return time.process_time() - start
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import copy
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,25 @@ def test_a_payload_change_keeps_the_motion_and_a_copy_runs_on_its_own() -> None:
         twin.step(0.01)
     assert not np.allclose(rig.true_tilt_rad, twin.true_tilt_rad)
     assert np.allclose(twin.unit_pos_m, rig.unit_pos_m)
+
+
+def test_a_copy_and_an_unpickled_rig_step_as_the_original_does() -> None:
+    """Bit for bit, with the units moving: a copy steps its own model, not the original's
+    or a detached copy of its arrays."""
+    rig = MujocoRig(RigParams(initial_tilt_deg=(5.8, 2.7)))
+    rig.command([-0.028, -0.061])
+    for _ in range(20):
+        rig.step(0.01)
+    copies = [copy.deepcopy(rig), pickle.loads(pickle.dumps(rig))]
+    for _ in range(30):
+        for r in (rig, *copies):
+            r.step(0.01)
+    assert 0.0 < abs(rig.unit_pos_m[0]) < 0.028  # still moving
+    for twin in copies:
+        np.testing.assert_array_equal(twin.true_tilt_rad, rig.true_tilt_rad)
+        np.testing.assert_array_equal(twin.specific_force_m_s2, rig.specific_force_m_s2)
+        np.testing.assert_array_equal(twin.model.site_pos, rig.model.site_pos)
+        assert twin.model.site_pos is not rig.model.site_pos
 
 
 def test_commands_are_checked_as_on_the_native_engine() -> None:

@@ -8,10 +8,11 @@ import pytest
 
 from angle_sensor_sim.model import Inclinometer
 from cable_rig_sim.engines import make_rig
+from cable_rig_sim.params import RigParams
 from leveling_controller.policy import Decision, State
 from leveling_evaluation.baseline import CrossedPI, PIConfig
 from leveling_evaluation.episodes import EpisodeSpec, _reference_simulate, network, simulate
-from leveling_evaluation.experiment.runs import RunSpec, run_one
+from leveling_evaluation.experiment.runs import CHUNK_RUNS, RunSpec, run_all, run_one
 from leveling_evaluation.lockstep import run_episode, run_loop
 
 pytestmark = pytest.mark.slow  # closed-loop episodes
@@ -57,7 +58,8 @@ def test_a_run_gives_what_the_per_episode_lockstep_path_gives() -> None:
     assert got.settle_measured_s == ref.settling_time_s(measured=True)
     assert got.settle_measured_s is not None and got.settle_measured_s != got.settle_s
     travel_m = np.max(np.abs(ref.unit_pos_m[-1] - ref.unit_pos_m[0]))
-    assert got.travel_floor_s == travel_m / 0.01 and got.travel_floor_s > 1.0
+    speed_mps = RigParams().unit_speed_limit_mps
+    assert got.travel_floor_s == travel_m / speed_mps and got.travel_floor_s > 1.0
     assert got.final_true_deg == tuple(ref.final_true_deg)
 
 
@@ -65,8 +67,8 @@ class ScalarPI:
     """The baseline as one controller of plain Python and numpy, written apart from
     baseline.CrossedPI: the brute-force reference of its arrays."""
 
-    def __init__(self) -> None:
-        self.cfg = PIConfig()
+    def __init__(self, config: PIConfig | None = None) -> None:
+        self.cfg = config or PIConfig()
         self.samples: list[tuple[float, np.ndarray]] = []
         self.start_s = 0.0
         self.integral_mm: np.ndarray | None = None
@@ -100,11 +102,15 @@ class ScalarPI:
         if self.integral_mm is None:
             self.integral_mm, self.last_s = pos_mm.copy(), t_s
         dt, self.last_s = t_s - self.last_s, t_s
-        self.integral_mm = self.integral_mm - cfg.ki_mm_per_deg_s * theta[::-1] * dt
+        error = theta[::-1]
+        self.integral_mm = self.integral_mm - cfg.ki_mm_per_deg_s * error * dt
         lead = cfg.speed_limit_mm_s * cfg.lead_s
-        limited = np.clip(self.integral_mm, pos_mm - lead, pos_mm + lead)
-        self.integral_mm = np.clip(limited, -cfg.stroke_mm, cfg.stroke_mm)
-        return Decision(self.integral_mm * 1e-3, State.LEVELING, "PI")
+        wanted = self.integral_mm - cfg.kp_mm_per_deg * error
+        limited = np.clip(
+            np.clip(wanted, pos_mm - lead, pos_mm + lead), -cfg.stroke_mm, cfg.stroke_mm
+        )
+        self.integral_mm = limited + cfg.kp_mm_per_deg * error
+        return Decision(limited * 1e-3, State.LEVELING, "PI")
 
 
 def test_the_baseline_on_the_batched_engine_equals_a_plain_reference() -> None:
@@ -138,6 +144,43 @@ def test_the_baseline_on_the_batched_engine_equals_a_plain_reference() -> None:
     assert np.abs(batched.true_deg[1] - batched.true_deg[2]).max() > 0.05
 
 
+def test_the_baseline_rows_equal_the_plain_reference_on_any_inputs() -> None:
+    """Controller against controller, no plant: random samples (some missing, some NaN,
+    one row's beyond 6 deg for a while), unit positions near the stroke ends and a
+    proportional term, so the lead and stroke clips, the back-calculation and the fault
+    latch all act."""
+    rng = np.random.default_rng(7)
+    config = PIConfig(kp_mm_per_deg=1.5, stroke_mm=20.0)
+    n = 6
+    batch = CrossedPI(n, config)
+    refs = [ScalarPI(config) for _ in range(n)]
+    pos_m = rng.uniform(-0.025, 0.025, (n, 2))
+    acted = {"lead": 0, "stroke": 0, "fault": 0}
+    for k in range(1, 400):
+        t_s = 0.02 * k
+        if k % 2 == 0:
+            theta = rng.normal(0.0, 2.5, (n, 2))
+            theta[rng.random(n) < 0.1, 0] = np.nan
+            if 200 <= k < 240:
+                theta[0] = 8.0  # row 0 tilts past 6 deg for 0.8 s: it latches
+            present = rng.random(n) < 0.9
+            used = batch.add_samples(t_s, theta, present)
+            for i in np.flatnonzero(present):
+                assert refs[i].add_sample(t_s, theta[i]) == used[i]
+        got = batch.step(t_s, pos_m, np.ones(n, dtype=bool)).target_m
+        for i, ref in enumerate(refs):
+            want = ref.step(t_s, pos_m[i]).target_m
+            if want is None:
+                assert np.isnan(got[i]).all()
+                continue
+            np.testing.assert_allclose(got[i], want, rtol=0, atol=1e-15)
+            acted["fault"] += ref.fault
+            acted["stroke"] += bool(np.any(np.abs(want) >= 0.02 - 1e-15))
+            acted["lead"] += bool(np.any(np.abs(want - pos_m[i]) >= 0.01 - 1e-15))
+        pos_m = np.clip(pos_m + rng.normal(0.0, 0.002, (n, 2)), -0.025, 0.025)
+    assert all(count > 0 for count in acted.values()), acted
+
+
 def test_the_baseline_latches_a_fault_and_rejects_bad_samples() -> None:
     pi = CrossedPI(3)
     theta = np.array([[7.0, 0.0], [1.0, -1.0], [np.nan, 0.0]])
@@ -158,6 +201,22 @@ def test_the_baseline_latches_a_fault_and_rejects_bad_samples() -> None:
     assert np.isnan(later[0]).all()
     # 0.2 s of the integral of (theta_y, theta_x) = (-1, 1) deg at 5 mm/(deg s): +1, -1 mm.
     np.testing.assert_allclose(later[1], pos[1] + [0.001, -0.001])
+
+
+def test_the_runner_puts_every_run_back_in_its_place() -> None:
+    """run_all over two processes and more batches than one, two durations interleaved:
+    each result is its own spec's, equal to it run alone (to the network's rounding)."""
+    specs = [
+        RunSpec(c, (3.0 - 0.1 * i, 1.0), i, duration_s=(4.0, 3.0)[i % 2])
+        for i, c in enumerate(["t2fnn", "pi", "t1fnn"] * 15)
+    ]
+    assert len(specs) // 2 > CHUNK_RUNS  # each duration in two batches
+    results = run_all(specs, jobs=2, label="test")
+    assert [r.spec for r in results] == specs
+    for r in results[::5]:
+        alone = run_one(r.spec)
+        assert len(r.t_s) == round(10 * r.spec.duration_s)
+        np.testing.assert_allclose(r.true_deg, alone.true_deg, rtol=0, atol=ROUNDING_DEG)
 
 
 def test_a_batched_episode_equals_the_same_episode_run_alone() -> None:

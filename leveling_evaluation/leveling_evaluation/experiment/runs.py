@@ -19,7 +19,9 @@ from leveling_evaluation.episodes import CONTROLLERS, EpisodeSpec, simulate
 __all__ = ["CONTROLLERS", "RunResult", "RunSpec", "run_all", "run_one"]
 
 SAMPLE_PERIOD_S = 0.1  # time series kept per run, for figures and the STD of Fig 8
-CHUNKS_PER_JOB = 4  # batches per process: large enough to batch, enough for the progress bar
+# Runs per batch: enough to batch, few enough for a progress bar and for both processes to
+# share the protocol's 40 runs. Fixed, so a run's last bits do not depend on the machine.
+CHUNK_RUNS = 20
 
 
 @dataclass(frozen=True)
@@ -97,27 +99,25 @@ def run_one(spec: RunSpec) -> RunResult:
 def run_all(
     specs: Iterable[RunSpec], jobs: int | None = None, label: str = "runs"
 ) -> list[RunResult]:
-    """Run every spec, in batches (about CHUNKS_PER_JOB per process) over ``jobs`` processes
-    (default: all cores), in order. A run's numbers do not depend on its chunk (to the rounding of the
-    network's matrix products over a batch, about 1e-13 deg)."""
+    """Run every spec, in batches of CHUNK_RUNS runs of one duration over ``jobs`` processes
+    (default: all cores), in order. A run's numbers do not depend on its batch (to the
+    rounding of the network's matrix products over a batch, about 1e-13 deg)."""
     specs = list(specs)
     jobs = jobs or os.cpu_count() or 1
     by_duration: dict[float, list[int]] = {}
     for i, s in enumerate(specs):
         by_duration.setdefault(s.duration_s, []).append(i)
-    size = max(1, math.ceil(len(specs) / (CHUNKS_PER_JOB * jobs)))
     chunks = [
-        rows[k : k + size] for rows in by_duration.values() for k in range(0, len(rows), size)
+        rows[k : k + CHUNK_RUNS]
+        for rows in by_duration.values()
+        for k in range(0, len(rows), CHUNK_RUNS)
     ]
-    results: list[RunResult | None] = [None] * len(specs)
-    done, start = 0, time.monotonic()
+    results: dict[int, RunResult] = {}
+    start = time.monotonic()
 
     def collect(rows: list[int], chunk: list[RunResult]) -> None:
-        nonlocal done
-        for i, r in zip(rows, chunk, strict=True):
-            results[i] = r
-        done += len(rows)
-        progress(label, done, len(specs), start)
+        results.update(zip(rows, chunk, strict=True))
+        progress(label, len(results), len(specs), start)
 
     work = [[specs[i] for i in rows] for rows in chunks]
     if jobs == 1:
@@ -128,7 +128,7 @@ def run_all(
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             for rows, chunk in zip(chunks, pool.map(_run_chunk, work), strict=True):
                 collect(rows, chunk)
-    return [r for r in results if r is not None]
+    return [results[i] for i in range(len(specs))]
 
 
 def progress(label: str, done: int, total: int, start: float) -> None:
