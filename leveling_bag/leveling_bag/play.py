@@ -247,6 +247,8 @@ def _play(argv: list[str]) -> int:
     with StopSignals() as stop, BagReader(args.bag, on_damage=on_damage) as bag:
         _survey(bag, args, skipped)
         with ros_node("bag-play", argv, stop, "bag_player") as node:
+            if stop.requested:  # asked to stop while rclpy started: make no publishers
+                return _stopped(count, args.bag)
             player = Player(
                 node,
                 bag,
@@ -261,7 +263,11 @@ def _play(argv: list[str]) -> int:
             # The player sleeps in short slices: it sees a signal between two messages.
             player.wait_for_subscribers(args.wait_for_subscribers, lambda: bool(stop.requested))
             count = player.play(lambda: bool(stop.requested))
-    print(f"bag-play: published {count} messages from {args.bag}", file=sys.stderr)
+    return _stopped(count, args.bag)
+
+
+def _stopped(count: int, bag: Path) -> int:
+    print(f"bag-play: published {count} messages from {bag}", file=sys.stderr)
     return 0
 
 

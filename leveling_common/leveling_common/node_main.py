@@ -213,6 +213,8 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
         make_executor = spec.make_executor or SingleThreadedExecutor
         spinner = make_executor()
         try:
+            if stop.requested:  # asked to stop while rclpy started: build no node
+                sys.exit(0)
             try:
                 node = spec.make_node()
             except spec.startup_errors as error:
