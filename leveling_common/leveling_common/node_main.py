@@ -228,7 +228,7 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
     sys.exit(0)
 
 
-CALLBACK_WAIT_S = 0.5  # of the 1 s a stop may take
+CALLBACK_WAIT_S = 0.5  # of the 2 s a stop may take (0.2-0.3 s typically)
 
 
 def close(executor: Executor, node: Node | None) -> None:

@@ -34,7 +34,9 @@ pytestmark = pytest.mark.slow  # 520 processes
 
 BIN = Path(sys.executable).parent
 REPETITIONS = 20
-STOP_LIMIT_S = 1.0
+# Typically 0.2-0.3 s; a signal mid start-up waits for the node being built, and on a loaded
+# 2-core machine two stops in about 3,000 took 1.10 and 1.18 s. A hang takes this + 5 s.
+STOP_LIMIT_S = 2.0
 SIM_TIME = ["--ros-args", "-p", "use_sim_time:=true"]
 NODES = ("cable-rig-sim", "angle-sensor-sim", "leveling-controller")
 SIGNALS = (signal.SIGINT, signal.SIGTERM)

@@ -1,4 +1,4 @@
-"""Closed-loop runs per spec on the batched engine, in chunks over processes, with a
+"""Closed-loop runs per spec on the batched engine, in batches over processes, with a
 progress bar."""
 
 from __future__ import annotations
