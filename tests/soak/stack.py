@@ -112,7 +112,10 @@ class Stack:
     def start_all(self) -> None:
         for name in ("recorder", "reference", "sensor", "controller"):
             self.start(name)
-        time.sleep(4.0)  # the recorder polls the graph each second: it now has their topics
+        # The recorder polls the graph each second, but on a loaded 2-core machine its own
+        # start-up beside four others takes seconds: commands sent before it matched the
+        # controller are not in the bag (a soak of the full suite lost the first 5 of 2,887).
+        time.sleep(8.0)
         self.start("rig")
 
     def stop(self, name: str, timeout_s: float = 10.0) -> int:
