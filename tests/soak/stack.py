@@ -2,7 +2,7 @@
 
 Start order is what makes the bag check exact: the recorder first, then the plain-rclpy
 reference, the sensor and the controller (all on simulated time, so silent until a clock
-ticks), a pause in which the recorder subscribes to their topics, and the rig last. So the
+ticks), a wait until the recorder lists their topics, and the rig last. So the
 recorder misses nothing of the sensor's and the controller's, and of the rig's only the
 first steps before it heard them, which the stamps count (steps are dt apart, the last
 is stamped with the simulated time the rig reports when it stops).
@@ -28,6 +28,8 @@ RECORD_REGEX = r"^/(rig|leveling)/|^/clock$|^/diagnostics$"
 _STAMP = struct.Struct("<iI")  # header stamp (or Clock) right after the 4-byte CDR header
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 NODES = ("rig", "sensor", "controller")
+# What the sensor and the controller publish before the rig's clock starts them.
+READY_TOPICS = ("/rig/inclination", "/rig/position_commands", "/leveling/output", "/diagnostics")
 # What a clean run and stop never print: a traceback, or a callback that failed, or never
 # ran, after its executor shut down (rclpy's "exception was never retrieved", "never awaited").
 UNCLEAN = ("Traceback", "never retrieved", "never awaited")
@@ -109,14 +111,28 @@ class Stack:
             )
         proc.started_s = time.monotonic() - self.t0
 
-    def start_all(self) -> None:
+    def start_all(self, timeout_s: float = 60.0) -> None:
         for name in ("recorder", "reference", "sensor", "controller"):
             self.start(name)
-        # The recorder polls the graph each second, but on a loaded 2-core machine its own
-        # start-up beside four others takes seconds: commands sent before it matched the
-        # controller are not in the bag (a soak of the full suite lost the first 5 of 2,887).
-        time.sleep(8.0)
+        # The rig starts once the recorder has subscribed to every topic the others publish:
+        # on a loaded 2-core machine that took longer than a fixed pause, and commands sent
+        # before it are not in the bag (a soak in the full suite lost the first 5 of 2,887).
+        deadline = time.monotonic() + timeout_s
+        while not self.recording(READY_TOPICS):
+            if time.monotonic() > deadline:
+                raise TimeoutError(
+                    f"the recorder did not subscribe to {READY_TOPICS} in {timeout_s} s"
+                )
+            time.sleep(0.2)
+        time.sleep(1.0)  # its subscriptions match the publishers (milliseconds on one host)
         self.start("rig")
+
+    def recording(self, topics: tuple[str, ...]) -> bool:
+        """Whether the recorder's latest progress line lists every one of ``topics``."""
+        lines = [
+            ln for ln in self.processes["recorder"].log.read_text().splitlines() if " | " in ln
+        ]
+        return bool(lines) and all(f" {t}:" in lines[-1] for t in topics)
 
     def stop(self, name: str, timeout_s: float = 10.0) -> int:
         """SIGINT, wait; the exit code (counts of this life are read from the log)."""
