@@ -11,6 +11,7 @@
   <exec_depend>leveling_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- No rosdep key exists for mujoco (the MuJoCo engine, engine:=mujoco): requirements.txt
        pins the PyPI wheel. -->

@@ -3,16 +3,19 @@
 Energy formulation of rig-physics.md: the hook position h minimises
 ``sum_i k/2 * max(|h - P_i| - l_i, 0)^2 - W * |h - G|``. The max() makes the legs
 tension-only, so the leg that goes slack (four legs over-constrain one point) needs no
-special case. The solve is vectorised over many unit positions and tabulated once per
-payload, so that stepping only interpolates.
+special case. The solve is vectorised over many unit positions; the stepping loop tracks
+the equilibrium by Newton continuation (`track_bridle`). The energy's derivatives and the
+tracking are compiled kernels (numba), one row at a time.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from numba import njit
 
 from cable_rig_sim.params import RigParams, StaticsError, corners_m, diagonals, total_mass_kg
 
@@ -127,27 +130,165 @@ def _gradient_hessian(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Gradient (N, 3) and Hessian (N, 3, 3) of the energy in the hook position h, and
     which legs (N, 4) are taut there."""
-    k = b.stiffness_n_per_m[:, None]
-    diff = h[:, None, :] - b.corners_m  # (N, 4, 3)
-    r = np.sqrt(np.einsum("nij,nij->ni", diff, diff))
-    stretch = np.maximum(r - lengths, 0.0)
-    # Tension-only: a slack leg (stretch 0) adds nothing; a taut one pulls with k * stretch
-    # along e = diff / r and has the Hessian k ((1 - l/r) I + l/r e e^T).
-    taut = stretch > 0.0
-    ratio = np.where(taut, lengths / r, 0.0)
-    hg = h - g
-    rho2 = np.einsum("ni,ni->n", hg, hg)
-    pull = b.weight_n / np.sqrt(rho2)  # W / rho
-    grad = np.einsum("ni,nij->nj", k * stretch / r, diff) - pull[:, None] * hg
-    scaled = diff * (k * ratio / (r * r))[..., None]
-    hess = np.swapaxes(scaled, 1, 2) @ diff
-    iso = np.sum(k * (taut - ratio), axis=1) - pull
-    hess[:, _DIAG, _DIAG] += iso[:, None]
-    hess += (pull / rho2)[:, None, None] * (hg[:, :, None] * hg[:, None, :])
+    n = len(h)
+    grad, hess, taut = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 4), dtype=np.bool_)
+    _gradients_hessians(
+        b.corners_m, b.stiffness_n_per_m, b.weight_n, lengths, g, h, grad, hess, taut
+    )
     return grad, hess, taut
 
 
-_DIAG = np.arange(3)
+# The kernels below are compiled (numba, cached on disk): the tracking runs twice per
+# physics step on every moving rig, and as numpy array operations its per-call overhead
+# was half of a closed-loop episode's time. Each row is computed on its own, in the same
+# order of operations whatever the batch, so a row's numbers never depend on the others.
+# error_model="numpy": a division by zero gives inf/NaN as in numpy, not an exception.
+
+# A row that crossed a kink iterates until its active set holds and its step is below
+# KINK_TOL_M (then it is converged to ~1e-18 m), at most KINK_ITERATIONS times.
+KINK_ITERATIONS = 6
+KINK_TOL_M = 1e-9
+# A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
+SETTLED_STEP_M = 1e-12
+
+
+@njit(cache=True, error_model="numpy")
+def _row_gradient_hessian(
+    c: np.ndarray,
+    k: float,
+    w: float,
+    lengths: np.ndarray,
+    g: np.ndarray,
+    h: np.ndarray,
+    grad: np.ndarray,
+    hess: np.ndarray,
+    taut: np.ndarray,
+) -> None:
+    """One row of `_gradient_hessian`: corners c (4, 3), stiffness k, weight w, leg lengths
+    (4,), CoG g (3,) and hook h (3,) in; grad (3,), hess (3, 3) and taut (4,) written."""
+    # Tension-only: a slack leg (stretch 0) adds nothing; a taut one pulls with k * stretch
+    # along e = d / r and has the Hessian k ((1 - l/r) I + l/r e e^T).
+    g0 = g1 = g2 = 0.0
+    h00 = h01 = h02 = h11 = h12 = h22 = 0.0
+    iso = 0.0
+    for i in range(4):
+        d0, d1, d2 = h[0] - c[i, 0], h[1] - c[i, 1], h[2] - c[i, 2]
+        r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        stretch = max(r - lengths[i], 0.0)
+        taut[i] = stretch > 0.0
+        ratio = lengths[i] / r if taut[i] else 0.0
+        pull_leg, curvature = k * stretch / r, k * ratio / (r * r)
+        g0, g1, g2 = g0 + pull_leg * d0, g1 + pull_leg * d1, g2 + pull_leg * d2
+        h00, h01, h02 = (
+            h00 + curvature * d0 * d0,
+            h01 + curvature * d0 * d1,
+            h02 + curvature * d0 * d2,
+        )
+        h11, h12, h22 = (
+            h11 + curvature * d1 * d1,
+            h12 + curvature * d1 * d2,
+            h22 + curvature * d2 * d2,
+        )
+        iso += k * ((1.0 if taut[i] else 0.0) - ratio)
+    # The load: -W |h - G|, pulling the hook away from the CoG.
+    q0, q1, q2 = h[0] - g[0], h[1] - g[1], h[2] - g[2]
+    rho2 = q0 * q0 + q1 * q1 + q2 * q2
+    pull = w / math.sqrt(rho2)
+    grad[0], grad[1], grad[2] = g0 - pull * q0, g1 - pull * q1, g2 - pull * q2
+    iso -= pull
+    p = pull / rho2
+    hess[0, 0] = h00 + iso + p * q0 * q0
+    hess[1, 1] = h11 + iso + p * q1 * q1
+    hess[2, 2] = h22 + iso + p * q2 * q2
+    hess[0, 1] = hess[1, 0] = h01 + p * q0 * q1
+    hess[0, 2] = hess[2, 0] = h02 + p * q0 * q2
+    hess[1, 2] = hess[2, 1] = h12 + p * q1 * q2
+
+
+@njit(cache=True, error_model="numpy")
+def _gradients_hessians(
+    corners: np.ndarray,
+    k: np.ndarray,
+    w: np.ndarray,
+    lengths: np.ndarray,
+    g: np.ndarray,
+    h: np.ndarray,
+    grad: np.ndarray,
+    hess: np.ndarray,
+    taut: np.ndarray,
+) -> None:
+    """`_row_gradient_hessian` for every row (N leading each array)."""
+    for n in range(h.shape[0]):
+        _row_gradient_hessian(
+            corners[n], k[n], w[n], lengths[n], g[n], h[n], grad[n], hess[n], taut[n]
+        )
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_symmetric3(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = a^-1 v for one symmetric 3 x 3 a, by the adjugate (Newton's Hessians are
+    positive definite where it is used)."""
+    co_a = a[1, 1] * a[2, 2] - a[1, 2] * a[1, 2]
+    co_b = a[0, 2] * a[1, 2] - a[0, 1] * a[2, 2]
+    co_c = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+    co_d = a[0, 0] * a[2, 2] - a[0, 2] * a[0, 2]
+    co_e = a[0, 1] * a[0, 2] - a[0, 0] * a[1, 2]
+    co_f = a[0, 0] * a[1, 1] - a[0, 1] * a[0, 1]
+    inv_det = 1.0 / (a[0, 0] * co_a + a[0, 1] * co_b + a[0, 2] * co_c)
+    out[0] = (co_a * v[0] + co_b * v[1] + co_c * v[2]) * inv_det
+    out[1] = (co_b * v[0] + co_d * v[1] + co_e * v[2]) * inv_det
+    out[2] = (co_c * v[0] + co_e * v[1] + co_f * v[2]) * inv_det
+
+
+@njit(cache=True, error_model="numpy")
+def _row_taut(c: np.ndarray, lengths: np.ndarray, h: np.ndarray, taut: np.ndarray) -> None:
+    """Which legs (4,) are taut at hook h (3,), as `_row_gradient_hessian` decides."""
+    for i in range(4):
+        d0, d1, d2 = h[0] - c[i, 0], h[1] - c[i, 1], h[2] - c[i, 2]
+        taut[i] = max(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - lengths[i], 0.0) > 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _track_rows(
+    corners: np.ndarray,
+    k: np.ndarray,
+    w: np.ndarray,
+    lengths: np.ndarray,
+    g: np.ndarray,
+    h: np.ndarray,
+    todo: np.ndarray,
+    new: np.ndarray,
+    size: np.ndarray,
+    unresolved: np.ndarray,
+) -> None:
+    """`track_bridle` for the rows in ``todo``: new hooks, step sizes, and whether a row's
+    active set still changed after KINK_ITERATIONS (it needs the damped solve)."""
+    grad, hess, step = np.empty(3), np.empty((3, 3)), np.empty(3)
+    taut, after = np.empty(4, dtype=np.bool_), np.empty(4, dtype=np.bool_)
+    for n in range(h.shape[0]):
+        new[n] = h[n]
+        size[n], unresolved[n] = 0.0, False
+        if not todo[n]:
+            continue
+        c, hook = corners[n], new[n]
+        kink, first = True, True
+        for _ in range(KINK_ITERATIONS + 1):
+            _row_gradient_hessian(c, k[n], w[n], lengths[n], g[n], hook, grad, hess, taut)
+            _solve_symmetric3(hess, grad, step)
+            hook -= step
+            _row_taut(c, lengths[n], hook, after)
+            kink = False
+            for i in range(4):
+                kink |= taut[i] != after[i]
+            if not first:  # a row at a kink iterates until its step is small too
+                kink |= max(abs(step[0]), abs(step[1]), abs(step[2])) > KINK_TOL_M
+            if not kink:
+                break
+            first = False
+        unresolved[n] = kink
+        size[n] = max(abs(hook[0] - h[n, 0]), abs(hook[1] - h[n, 1]), abs(hook[2] - h[n, 2]))
+
+
 _LEG_SIGNS = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])  # u -> leg changes
 
 
@@ -226,88 +367,24 @@ def track_bridle(
     the previous equilibrium lands within about 1e-9 m of the new one, and the iterations
     of the following steps remove what is left. Where the step would make a leg change
     between taut and slack (a kink of the energy, where the local quadratic model does not
-    hold and plain Newton can cycle), that row is solved to convergence by the damped
-    solver instead. Only ``rows`` (an index array; None: all) are updated, each on its own
-    data alone. Returns the new h and each row's Newton step length in m (0 elsewhere).
+    hold and plain Newton can cycle), that row iterates on until its active set holds, and
+    where it keeps switching (it can cycle between the two sides) the damped solver
+    finishes the row. Only ``rows`` (an index array; None: all) are updated, each on its
+    own data alone. Returns the new h and each row's Newton step length in m (0 elsewhere).
     """
-    if rows is None:
-        sub, hs, us = b, h, u
-    else:
-        sub, hs, us = b.take(rows), h[rows], u[rows]
-    lengths, g = sub.lengths_m(us), sub.cog_m(us)
-    step, taut = _newton_step(sub, hs, lengths, g)
-    new = hs - step
-    # Across a kink (a leg turns taut or slack) the local quadratic model changes: iterate
-    # such rows on until their active set holds, and where plain Newton keeps switching
-    # (it can cycle between the two sides) let the damped solver finish the row.
-    switched = taut != _taut(sub, new, lengths)
-    kink = np.flatnonzero(np.any(switched, axis=1)) if switched.any() else _NO_ROWS
-    for _ in range(KINK_ITERATIONS):
-        if not len(kink):
-            break
-        at, old = sub.take(kink), new[kink]
-        step, taut = _newton_step(at, old, lengths[kink], g[kink])
-        new[kink] = old - step
-        switched = np.any(taut != _taut(at, new[kink], lengths[kink]), axis=1)
-        kink = kink[switched | (np.max(np.abs(step), axis=1) > KINK_TOL_M)]
-    if len(kink):
-        new[kink] = solve_bridle(sub.take(kink), us[kink]).hook_m
-    size = np.max(np.abs(new - hs), axis=1)
-    if rows is None:
-        return new, size
-    h, step_m = h.copy(), np.zeros(len(h))
-    h[rows], step_m[rows] = new, size
-    return h, step_m
-
-
-def _newton_step(
-    b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The Newton step (N, 3) at h, and which legs (N, 4) are taut there."""
-    grad, hess, taut = _gradient_hessian(b, h, lengths, g)
-    if len(h) < _ADJUGATE_FROM_ROWS:  # LAPACK's per-call cost is lower for a few rows
-        return np.linalg.solve(hess, grad[..., None])[..., 0], taut
-    return solve_symmetric3(hess, grad), taut
-
-
-# Both solves are exact to rounding; the adjugate's elementwise operations win from here on.
-_ADJUGATE_FROM_ROWS = 32
-
-
-def solve_symmetric3(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """x with m x = v for symmetric 3 x 3 matrices m (N, 3, 3), by the adjugate.
-
-    Elementwise over N (several times faster than a LAPACK call per matrix for the
-    batches here); Newton uses it on positive definite Hessians.
-    """
-    a, b, c = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
-    d, e, f = m[:, 1, 1], m[:, 1, 2], m[:, 2, 2]
-    co_a, co_b, co_c = d * f - e * e, c * e - b * f, b * e - c * d
-    co_d, co_e, co_f = a * f - c * c, b * c - a * e, a * d - b * b
-    inv_det = 1.0 / (a * co_a + b * co_b + c * co_c)
-    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
-    out = np.empty_like(v)
-    out[:, 0] = (co_a * v0 + co_b * v1 + co_c * v2) * inv_det
-    out[:, 1] = (co_b * v0 + co_d * v1 + co_e * v2) * inv_det
-    out[:, 2] = (co_c * v0 + co_e * v1 + co_f * v2) * inv_det
-    return out
-
-
-def _taut(b: Bridle, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Which legs (N, 4) are stretched at hook positions h (as _gradient_hessian decides)."""
-    diff = h[:, None, :] - b.corners_m
-    taut: np.ndarray = np.sqrt(np.einsum("nij,nij->ni", diff, diff)) - lengths > 0.0
-    return taut
-
-
-# A row that crossed a kink iterates until its active set holds and its step is below
-# KINK_TOL_M (then it is converged to ~1e-18 m), at most KINK_ITERATIONS times.
-KINK_ITERATIONS = 6
-KINK_TOL_M = 1e-9
-_NO_ROWS = np.empty(0, dtype=np.intp)  # no row crossed a kink (shared, never written)
-_NO_ROWS.flags.writeable = False
-# A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
-SETTLED_STEP_M = 1e-12
+    n = len(h)
+    todo = np.ones(n, dtype=np.bool_) if rows is None else np.zeros(n, dtype=np.bool_)
+    if rows is not None:
+        todo[rows] = True
+    lengths, g = b.lengths_m(u), b.cog_m(u)
+    new, size, unresolved = np.empty_like(h), np.empty(n), np.empty(n, dtype=np.bool_)
+    _track_rows(b.corners_m, b.stiffness_n_per_m, b.weight_n, lengths, g, h, todo, new, size,
+                unresolved)  # fmt: skip
+    if unresolved.any():
+        kink = np.flatnonzero(unresolved)
+        new[kink] = solve_bridle(b.take(kink), u[kink]).hook_m
+        size[kink] = np.max(np.abs(new[kink] - h[kink]), axis=1)
+    return new, size
 
 
 def _pose(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> StaticPose:
@@ -444,3 +521,13 @@ class StaticsTable:
             w00 * rx[i][j] + w10 * rx[i + 1][j] + w01 * rx[i][j + 1] + w11 * rx[i + 1][j + 1],
             w00 * ry[i][j] + w10 * ry[i + 1][j] + w01 * ry[i][j + 1] + w11 * ry[i + 1][j + 1],
         )
+
+
+def compile_kernels() -> None:
+    """Compile the kernels (or load them from numba's disk cache): one equilibrium solve and
+    one tracking step of the default rig. `make venv` runs it so that no node compiles."""
+    from cable_rig_sim.params import RigParams as _Params
+
+    b = Bridle.of([_Params()], np.array([[0.0, 0.0, -0.2]]))
+    u = np.zeros((1, 2))
+    track_bridle(b, u + 1e-4, solve_bridle(b, u).hook_m)

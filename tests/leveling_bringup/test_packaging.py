@@ -23,7 +23,7 @@ from tests.test_import_direction import NOT_ON_A_ROBOT, imported_modules
 
 REPO = Path(__file__).resolve().parents[2]
 # Third-party modules by the rosdep key that installs them.
-ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
+ROSDEP_KEYS = {"numpy": "python3-numpy", "numba": "python3-numba", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "mpl_toolkits": "python3-matplotlib",
                "mcap_ros2": "mcap-ros2-support"}  # fmt: skip
 # Imported modules that have no rosdep key: package.xml names them in a comment.
