@@ -3,9 +3,11 @@ and the play (backlash) of the lead screw between the motor and the slider."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 
 def unit_step(
@@ -25,22 +27,49 @@ def unit_step(
     exceeds either limit. Only a reversal while moving can carry it past a new target by
     the unavoidable braking distance v^2/(2a) (0.5 mm at the default limits).
     """
-    pos, vel, target = (np.asarray(v, dtype=float) for v in (pos_m, vel_m_s, target_m))
-    vmax = np.asarray(speed_limit_m_s, dtype=float)
+    pos, vel, target, vmax, amax = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (pos_m, vel_m_s, target_m, speed_limit_m_s, accel_limit_m_s2))
+    )  # fmt: skip
+    new_pos, new_vel = np.empty(pos.shape), np.empty(pos.shape)
+    _unit_steps(pos.ravel(), vel.ravel(), target.ravel(), dt_s, vmax.ravel(), amax.ravel(),
+                new_pos.reshape(-1), new_vel.reshape(-1))  # fmt: skip
+    return new_pos, new_vel
+
+
+@njit(cache=True, error_model="numpy")
+def unit_step_one(
+    pos: float, vel: float, target: float, dt_s: float, vmax: float, amax: float
+) -> tuple[float, float]:
+    """`unit_step` of one unit (compiled; the rig's substep kernel calls it too)."""
     err = target - pos
-    dv = np.asarray(accel_limit_m_s2, dtype=float) * dt_s
-    dist = np.abs(err)
-    arrived = (dist < 1e-12) & (np.abs(vel) <= dv * (1.0 + 1e-9))  # 1 pm: no dither
-    n_brake = 0.5 * (np.sqrt(1.0 + 8.0 * dist / (dv * dt_s)) - 1.0)
-    speed = np.minimum(np.minimum(vmax, dv * n_brake), dist / dt_s)
-    desired = np.copysign(speed, err)
-    new_vel = np.minimum(np.maximum(desired, vel - dv), vel + dv)
+    dv = amax * dt_s
+    dist = abs(err)
+    if dist < 1e-12 and abs(vel) <= dv * (1.0 + 1e-9):  # arrived, 1 pm: no dither
+        return target, 0.0
+    n_brake = 0.5 * (math.sqrt(1.0 + 8.0 * dist / (dv * dt_s)) - 1.0)
+    speed = min(min(vmax, dv * n_brake), dist / dt_s)
+    new_vel = min(max(math.copysign(speed, err), vel - dv), vel + dv)
     # Rounding can leave |vel| a hair above the limit; the limit is a hard cap.
-    new_vel = np.minimum(np.maximum(new_vel, -vmax), vmax)
+    new_vel = min(max(new_vel, -vmax), vmax)
     new_pos = pos + new_vel * dt_s
-    # Only by rounding: the rule never aims past the target.
-    new_pos = np.where((target - new_pos) * err < 0.0, target, new_pos)
-    return np.where(arrived, target, new_pos), np.where(arrived, 0.0, new_vel)
+    if (target - new_pos) * err < 0.0:  # only by rounding: the rule never aims past the target
+        new_pos = target
+    return new_pos, new_vel
+
+
+@njit(cache=True, error_model="numpy")
+def _unit_steps(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    target: np.ndarray,
+    dt_s: float,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    new_pos: np.ndarray,
+    new_vel: np.ndarray,
+) -> None:
+    for i in range(pos.shape[0]):
+        new_pos[i], new_vel[i] = unit_step_one(pos[i], vel[i], target[i], dt_s, vmax[i], amax[i])
 
 
 def check_targets(target_pos_m: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ random stream. `CableRig` (physics.py), which the ROS node and the lockstep runn
 this class with N = 1, so a result of one path holds for the other.
 
 Statics without tables: the rest pose is tracked by Newton from the previous physics step's
-equilibrium (statics.track_bridle), which costs one or two Newton iterations per step and
+equilibrium (statics.track_row), which costs one or two Newton iterations per step and
 is the exact energy minimum to about 1e-10 rad, where a per-payload table took 0.15 s to
 build and was off by up to 0.02 deg along the slack-leg kinks.
 """
@@ -16,27 +16,25 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from numba import njit
 
-from cable_rig_sim.actuators import backlash, check_backlash_mm, unit_step
+from cable_rig_sim.actuators import check_backlash_mm, unit_step_one
 from cable_rig_sim.dynamics import BodyModel, build_body_models, continuous, discretise
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.statics import (
     SETTLED_STEP_M,
     Bridle,
+    cog_row,
+    lengths_row,
     resolve_cog_offsets,
-    rotation_vector_from_up,
+    rotation_vector_one,
     solve_bridle,
-    track_bridle,
+    track_row,
 )
 
-__all__ = ["RigBatch"]
+__all__ = ["RigBatch", "compile_kernels"]
 
 _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
-_LEVI_CIVITA = np.zeros((3, 3, 3))  # (u x v)_i = eps_ijk u_j v_k
-_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
-_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
-# (a, b) of the rotation vectors and their _rotation_coefficients.
-_Coefficients = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 _WIND_BLOCK = 256  # gust draws are made per row in blocks, consumed one physics step at a time
 
 
@@ -126,7 +124,6 @@ class RigBatch:
         self.slider = np.zeros((n, 2))  # where the sliders (and cables) are
         self._hook = self._rest_hook.copy()
         self._settled = np.ones(n, dtype=bool)
-        self._all_settled = True
         self.w = self._rest_rotation(self.slider, self._hook)
         self.x = np.zeros((n, 8))
         self.x[:, 2:4] = self.w
@@ -150,9 +147,11 @@ class RigBatch:
         self._cache = {}
 
     def _rest_rotation(self, slider_m: np.ndarray, hook_m: np.ndarray) -> np.ndarray:
-        g = self.bridle.cog_m(slider_m)
-        up = hook_m - g
-        return rotation_vector_from_up(up / np.sqrt(np.sum(up * up, axis=1))[:, None])
+        """Rest rotations (N, 2) with the sliders at slider_m (N, 2) and the hooks at hook_m."""
+        b = self.bridle
+        w = np.empty((self.n, 2))
+        _rest_rotations(b.cog_at_zero_m, b.slider_share, b.e1, b.e2, slider_m, hook_m, w)
+        return w
 
     # ----------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
@@ -160,45 +159,35 @@ class RigBatch:
         n_sub = max(1, math.ceil(dt_s / self.physics_dt_s - 1e-9))
         h = dt_s / n_sub
         transition = self._discretisation(h)
-        u, v, w = self.u, self.v, self.w
-        slider, target = self.slider, self.target
-        # The state and its inputs side by side: [x, w, w_next - w, gust force] (N, 14).
-        state = np.zeros((self.n, 14))
-        state[:, :8] = self.x
+        b = self.bridle
+        u, v, slider = self.u.copy(), self.v.copy(), self.slider.copy()
+        hook, settled, w, x = self._hook.copy(), self._settled.copy(), self.w, self.x
+        force = np.zeros((self.n, 2))
+        unresolved = np.empty(self.n, dtype=bool)
         for _ in range(n_sub):
-            if (u != target).any() or v.any():  # idle units stay exactly put
-                u, v = unit_step(u, v, target, h, self._vmax, self._amax)
-                # Hard stop at the stroke ends (the profile never reaches it for clamped targets).
-                u = np.minimum(np.maximum(u, -self._stroke), self._stroke)
-            new_slider = backlash(slider, u, self._play) if self._has_play else u
-            w_next = self._track(slider, new_slider, w)
-            slider = new_slider
-            state[:, 8:10] = w
-            state[:, 10:12] = w_next - w
+            w_next = np.empty_like(w)
+            _move_and_track(
+                u, v, self.target, slider, self._vmax, self._amax, self._stroke, self._play,
+                self._has_play, h, b.corners_m, b.stiffness_n_per_m, b.weight_n,
+                b.rest_length_m, b.cog_at_zero_m, b.slider_share, b.e1, b.e2, hook, settled,
+                w, w_next, unresolved,
+            )  # fmt: skip
+            if unresolved.any():  # a row still switching legs after its iterations
+                rows = np.flatnonzero(unresolved)
+                solved = solve_bridle(b.take(rows), slider[rows]).hook_m
+                settled[rows] = np.max(np.abs(solved - hook[rows]), axis=1) < SETTLED_STEP_M
+                hook[rows] = solved
+                w_next[rows] = self._rest_rotation(slider, hook)[rows]
             if len(self._windy):
-                state[:, 12:] = self._gust()
-            state[:, :8] = np.einsum("nij,nj->ni", transition, state)
-            w = w_next
-        x = state[:, :8].copy()
-        inputs = state[:, 8:]
-        self.u, self.v, self.x, self.w = u, v, x, w
-        self.slider = slider
-        self.force_n = inputs[:, 4:].copy()
+                force = self._gust()
+            x_next = np.empty_like(x)
+            _advance(transition, x, w, w_next, force, x_next)
+            x, w = x_next, w_next
+        self.u, self.v, self.slider, self._hook, self._settled = u, v, slider, hook, settled
+        self.x, self.w = x, w
+        self.force_n = force.copy()
         self.time_s += dt_s
         self._cache = {}
-
-    def _track(self, old_slider: np.ndarray, slider: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Rest rotations (N, 2) at the new slider positions: one Newton iteration per row
-        whose slider moved or whose equilibrium has not settled yet; the rest keep theirs."""
-        moved = slider != old_slider
-        if self._all_settled and not moved.any():
-            return w
-        todo = np.any(moved, axis=1) | ~self._settled
-        rows = None if todo.all() else np.flatnonzero(todo)
-        self._hook, step_m = track_bridle(self.bridle, slider, self._hook, rows)
-        self._settled = np.where(todo, step_m < SETTLED_STEP_M, self._settled)
-        self._all_settled = bool(self._settled.all())
-        return self._rest_rotation(slider, self._hook)
 
     def _gust(self) -> np.ndarray:
         if self._wind_next == _WIND_BLOCK:
@@ -219,16 +208,22 @@ class RigBatch:
     @property
     def rotation_matrix(self) -> np.ndarray:
         """Body -> world rotations (N, 3, 3)."""
-        return self._cached("rot", lambda: rotation_matrices(*self._coefficients))
+        return self._outputs()["rot"]
 
-    @property
-    def _coefficients(self) -> _Coefficients:
-        # The one entry of the output cache that is a tuple, not an array: it is reset with
-        # the others, which a separate attribute would have to repeat at every reset.
-        if "coef" not in self._cache:
-            a, b = self.x[:, 2], self.x[:, 3]
-            self._cache["coef"] = (a, b, *_rotation_coefficients(a, b))  # type: ignore[assignment]
-        return self._cache["coef"]  # type: ignore[return-value]
+    def _outputs(self) -> dict[str, np.ndarray]:
+        """Rotations, body rates, q'' and specific forces of the current state, computed
+        together once per step (one kernel call)."""
+        if "rot" not in self._cache:
+            n = self.n
+            out = {"rot": np.empty((n, 3, 3)), "omega": np.empty((n, 3)), "qdd": np.empty((n, 4))}
+            out["sf"] = np.empty((n, 3))
+            _body_outputs(
+                self.x, self.w, self.force_n, self._accel, self._accel_f, len(self._windy) > 0,
+                self._gravity, self._mount_from_cog, out["rot"], out["omega"], out["qdd"],
+                out["sf"],
+            )  # fmt: skip
+            self._cache.update(out)
+        return self._cache
 
     @property
     def true_tilt_rad(self) -> np.ndarray:
@@ -238,8 +233,7 @@ class RigBatch:
     @property
     def rest_tilt_rad(self) -> np.ndarray:
         """Tilt (N, 2) the bodies settle to at the current slider positions."""
-        a, b = self.w[:, 0], self.w[:, 1]
-        return self.tilt_of(rotation_matrices(a, b, *_rotation_coefficients(a, b))[:, 2])
+        return self.tilt_of(rotation_matrices(self.w[:, 0], self.w[:, 1])[:, 2])
 
     def tilt_of(self, up: np.ndarray) -> np.ndarray:
         """[theta_x, theta_y] (N, 2) of world-up vectors (N, 3) in the body frames."""
@@ -263,46 +257,17 @@ class RigBatch:
     @property
     def angular_velocity_rad_s(self) -> np.ndarray:
         """Angular velocities (N, 3) in the body frame (rotation vector's right Jacobian)."""
-        return self._cached(
-            "omega", lambda: body_rates(*self._coefficients, self.x[:, 6], self.x[:, 7])
-        )
+        return self._outputs()["omega"]
 
     @property
     def acceleration_q(self) -> np.ndarray:
         """Second derivatives (N, 4) of q = [s_x, s_y, r_x, r_y]."""
-
-        def make() -> np.ndarray:
-            acc: np.ndarray = np.einsum(
-                "nij,nj->ni", self._accel, np.concatenate([self.x, self.w], axis=1)
-            )
-            if len(self._windy):
-                acc += (self._accel_f @ self.force_n[:, :, None])[..., 0]
-            return acc
-
-        return self._cached("qdd", make)
+        return self._outputs()["qdd"]
 
     @property
     def specific_force_m_s2(self) -> np.ndarray:
         """Specific force a - g (N, 3) at the inclinometer mounts (top-surface centre), body."""
-        return self._cached("sf", self._specific_force)
-
-    def _specific_force(self) -> np.ndarray:
-        # f = R^T (s'' + alpha x c + omega x (omega x c) + g z) with c = R m (G -> mount) and
-        # alpha = (r_x'', r_y'', 0), taken into the body frame: R^T (alpha x R m) =
-        # (R^T alpha) x m and R^T (omega x (omega x R m)) = w (w . m) - m |w|^2, w = R^T omega.
-        qdd = self.acceleration_q
-        world = np.zeros((self.n, 2, 3))  # rows: s'' + g z, alpha
-        world[:, 0, :2] = qdd[:, :2]
-        world[:, 0, 2] = self._gravity
-        world[:, 1, :2] = qdd[:, 2:]
-        body = np.einsum("nji,nkj->nki", self.rotation_matrix, world)
-        m = self._mount_from_cog
-        w = self.angular_velocity_rad_s
-        spin = w * np.einsum("ni,ni->n", w, m)[:, None] - m * np.einsum("ni,ni->n", w, w)[:, None]
-        force: np.ndarray = (
-            body[:, 0] + np.einsum("ijk,nj,nk->ni", _LEVI_CIVITA, body[:, 1], m) + spin
-        )
-        return force
+        return self._outputs()["sf"]
 
     @property
     def mechanical_energy_j(self) -> np.ndarray:
@@ -363,7 +328,6 @@ class RigBatch:
         self.slider = old.slider.copy()
         self._hook = solve_bridle(self.bridle, self.slider).hook_m
         self._settled = np.ones(self.n, dtype=bool)
-        self._all_settled = True
         self.w = self._rest_rotation(self.slider, self._hook)
         w_rate = self.rest_rotation_rate()
         ell = self.model.hook_above_cog_m[:, None]
@@ -378,63 +342,227 @@ class RigBatch:
             keep[list(rows)] = False
             self.x[keep], self.w[keep], self._hook[keep] = old.x[keep], old.w[keep], old._hook[keep]
             self._settled[keep] = old._settled[keep]
-            self._all_settled = bool(self._settled.all())
 
 
-def _rotation_coefficients(
-    a: np.ndarray, b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """sin(t)/t, (1-cos t)/t^2, (t-sin t)/t^3 for rotation vectors (a, b, 0), t = |.|."""
+@njit(cache=True, error_model="numpy")
+def rotation_coefficients_one(a: float, b: float) -> tuple[float, float, float]:
+    """sin(t)/t, (1-cos t)/t^2, (t-sin t)/t^3 for the rotation vector (a, b, 0), t = |.|."""
     t2 = a * a + b * b
-    small = t2 < 1e-8  # series: the closed forms lose all digits near 0
-    if not small.any():  # the same values as below, in fewer operations
-        t = np.sqrt(t2)
-        sin_t = np.sin(t)
-        return sin_t / t, (1.0 - np.cos(t)) / t2, (t - sin_t) / (t2 * t)
-    t2s = np.where(small, 1.0, t2)
-    t = np.sqrt(t2s)
-    sin_t = np.sin(t)
-    return (
-        np.where(small, 1.0 - t2 / 6.0, sin_t / t),
-        np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(t)) / t2s),
-        np.where(small, 1.0 / 6.0 - t2 / 120.0, (t - sin_t) / (t2s * t)),
-    )
+    if t2 < 1e-8:  # series: the closed forms lose all digits near 0
+        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    t = math.sqrt(t2)
+    sin_t = math.sin(t)
+    return sin_t / t, (1.0 - math.cos(t)) / t2, (t - sin_t) / (t2 * t)
 
 
-def rotation_matrices(
-    a: np.ndarray, b: np.ndarray, s: np.ndarray, c1: np.ndarray, _c2: object = None
-) -> np.ndarray:
-    """Rodrigues' formula (N, 3, 3) for yaw-free rotation vectors (a, b, 0).
+@njit(cache=True, error_model="numpy")
+def rotation_matrix_one(a: float, b: float, s: float, c1: float, r: np.ndarray) -> None:
+    """Rodrigues' formula (3, 3) into r for the yaw-free rotation vector (a, b, 0); s, c1
+    are the first two of `rotation_coefficients_one`."""
+    r[0, 0] = 1.0 - c1 * b * b
+    r[0, 1] = r[1, 0] = c1 * a * b
+    r[0, 2] = s * b
+    r[1, 1] = 1.0 - c1 * a * a
+    r[1, 2] = -s * a
+    r[2, 0] = -s * b
+    r[2, 1] = s * a
+    r[2, 2] = 1.0 - c1 * (a * a + b * b)
 
-    s, c1 are the first two of ``_rotation_coefficients(a, b)``.
-    """
+
+@njit(cache=True, error_model="numpy")
+def _rotation_matrices(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    for n in range(a.shape[0]):
+        s, c1, _ = rotation_coefficients_one(a[n], b[n])
+        rotation_matrix_one(a[n], b[n], s, c1, out[n])
+
+
+def rotation_matrices(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula (N, 3, 3) for yaw-free rotation vectors (a, b, 0)."""
+    a, b = (np.ascontiguousarray(v, dtype=float).reshape(-1) for v in (a, b))
     r = np.empty((len(a), 3, 3))
-    r[:, 0, 0] = 1.0 - c1 * b * b
-    r[:, 0, 1] = r[:, 1, 0] = c1 * a * b
-    r[:, 0, 2] = s * b
-    r[:, 1, 1] = 1.0 - c1 * a * a
-    r[:, 1, 2] = -s * a
-    r[:, 2, 0] = -s * b
-    r[:, 2, 1] = s * a
-    r[:, 2, 2] = 1.0 - c1 * (a * a + b * b)
+    _rotation_matrices(a, b, r)
     return r
 
 
-def body_rates(
-    a: np.ndarray,
-    b: np.ndarray,
-    _s: np.ndarray,
-    c1: np.ndarray,
-    c2: np.ndarray,
-    ad: np.ndarray,
-    bd: np.ndarray,
-) -> np.ndarray:
-    """Body angular velocities (N, 3) J_r(phi) phi' for phi = (a, b, 0), phi' = (ad, bd, 0).
+@njit(cache=True, error_model="numpy")
+def _body_outputs(
+    x: np.ndarray,
+    w: np.ndarray,
+    force: np.ndarray,
+    accel: np.ndarray,
+    accel_f: np.ndarray,
+    windy: bool,
+    gravity: np.ndarray,
+    mount: np.ndarray,
+    rot: np.ndarray,
+    omega: np.ndarray,
+    qdd: np.ndarray,
+    sf: np.ndarray,
+) -> None:
+    """Per row: the rotation R (3, 3), the body rates J_r(phi) phi' (3,), q'' (4,) and the
+    specific force at the mount (3,), body frame.
 
-    The middle three are ``_rotation_coefficients(a, b)``.
+    f = R^T (s'' + alpha x c + omega x (omega x c) + g z) with c = R m (G -> mount) and
+    alpha = (r_x'', r_y'', 0), taken into the body frame: R^T (alpha x R m) =
+    (R^T alpha) x m and R^T (omega x (omega x R m)) = w (w . m) - m |w|^2, w = R^T omega.
     """
-    w = np.empty((len(a), 3))  # np.stack costs more than its three columns at N = 1
-    w[:, 0] = ad + c2 * (-b * b * ad + a * b * bd)
-    w[:, 1] = bd + c2 * (a * b * ad - a * a * bd)
-    w[:, 2] = -c1 * (a * bd - b * ad)
-    return w
+    state = np.empty(10)
+    for n in range(x.shape[0]):
+        a, b, ad, bd = x[n, 2], x[n, 3], x[n, 6], x[n, 7]
+        s, c1, c2 = rotation_coefficients_one(a, b)
+        r = rot[n]
+        rotation_matrix_one(a, b, s, c1, r)
+        om = omega[n]
+        om[0] = ad + c2 * (-b * b * ad + a * b * bd)
+        om[1] = bd + c2 * (a * b * ad - a * a * bd)
+        om[2] = -c1 * (a * bd - b * ad)
+        state[:8] = x[n]
+        state[8], state[9] = w[n, 0], w[n, 1]
+        for i in range(4):
+            acc = 0.0
+            for j in range(10):
+                acc += accel[n, i, j] * state[j]
+            if windy:
+                acc += accel_f[n, i, 0] * force[n, 0] + accel_f[n, i, 1] * force[n, 1]
+            qdd[n, i] = acc
+        m = mount[n]
+        # Into the body frame: lin = R^T (s'' + g z), ang = R^T alpha.
+        lin0 = r[0, 0] * qdd[n, 0] + r[1, 0] * qdd[n, 1] + r[2, 0] * gravity[n]
+        lin1 = r[0, 1] * qdd[n, 0] + r[1, 1] * qdd[n, 1] + r[2, 1] * gravity[n]
+        lin2 = r[0, 2] * qdd[n, 0] + r[1, 2] * qdd[n, 1] + r[2, 2] * gravity[n]
+        ang0 = r[0, 0] * qdd[n, 2] + r[1, 0] * qdd[n, 3]
+        ang1 = r[0, 1] * qdd[n, 2] + r[1, 1] * qdd[n, 3]
+        ang2 = r[0, 2] * qdd[n, 2] + r[1, 2] * qdd[n, 3]
+        wm = om[0] * m[0] + om[1] * m[1] + om[2] * m[2]
+        ww = om[0] * om[0] + om[1] * om[1] + om[2] * om[2]
+        sf[n, 0] = lin0 + (ang1 * m[2] - ang2 * m[1]) + (om[0] * wm - m[0] * ww)
+        sf[n, 1] = lin1 + (ang2 * m[0] - ang0 * m[2]) + (om[1] * wm - m[1] * ww)
+        sf[n, 2] = lin2 + (ang0 * m[1] - ang1 * m[0]) + (om[2] * wm - m[2] * ww)
+
+
+# The substep as compiled kernels, one row at a time (numba, cached on disk like the statics'):
+# as array operations their per-call overhead was most of an episode's time at N = 1.
+
+
+@njit(cache=True, error_model="numpy")
+def _rest_rotation_one(hook: np.ndarray, g: np.ndarray) -> tuple[float, float]:
+    """Rest rotation of one row with the hook at ``hook`` and the CoG at g: G hangs below."""
+    q0, q1, q2 = hook[0] - g[0], hook[1] - g[1], hook[2] - g[2]
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    return rotation_vector_one(q0 / norm, q1 / norm, q2 / norm)
+
+
+@njit(cache=True, error_model="numpy")
+def _rest_rotations(
+    cog0: np.ndarray,
+    share: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    slider: np.ndarray,
+    hook: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    g = np.empty(3)
+    for n in range(hook.shape[0]):
+        cog_row(cog0[n], share[n], e1[n], e2[n], slider[n], g)
+        out[n, 0], out[n, 1] = _rest_rotation_one(hook[n], g)
+
+
+@njit(cache=True, error_model="numpy")
+def _move_and_track(
+    u: np.ndarray,
+    v: np.ndarray,
+    target: np.ndarray,
+    slider: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    stroke: np.ndarray,
+    play: np.ndarray,
+    has_play: bool,
+    h_s: float,
+    corners: np.ndarray,
+    k: np.ndarray,
+    weight: np.ndarray,
+    rest_length: np.ndarray,
+    cog0: np.ndarray,
+    share: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    hook: np.ndarray,
+    settled: np.ndarray,
+    w: np.ndarray,
+    w_next: np.ndarray,
+    unresolved: np.ndarray,
+) -> None:
+    """One substep of the units (profile, stroke, play) and of the rest pose, in place:
+    a row whose sliders moved or whose equilibrium has not settled takes one tracking
+    iteration (statics.track_row); ``unresolved`` marks rows left for the damped solve."""
+    lengths, g, scratch = np.empty(4), np.empty(3), np.empty((5, 4))
+    for n in range(u.shape[0]):
+        moved = False
+        for j in range(2):
+            if u[n, j] != target[n, j] or v[n, j] != 0.0:  # idle units stay exactly put
+                pos, vel = unit_step_one(
+                    u[n, j], v[n, j], target[n, j], h_s, vmax[n, j], amax[n, j]
+                )
+                # Hard stop at the stroke ends (the profile never reaches it for clamped targets).
+                u[n, j], v[n, j] = min(max(pos, -stroke[n, j]), stroke[n, j]), vel
+            # The play of the lead screw: the slider moves only when the screw pushes it.
+            half = 0.5 * play[n, j]
+            s = min(max(slider[n, j], u[n, j] - half), u[n, j] + half) if has_play else u[n, j]
+            moved |= s != slider[n, j]
+            slider[n, j] = s
+        unresolved[n] = False
+        if not moved and settled[n]:
+            w_next[n] = w[n]
+            continue
+        lengths_row(rest_length[n], slider[n], lengths)
+        cog_row(cog0[n], share[n], e1[n], e2[n], slider[n], g)
+        before0, before1, before2 = hook[n, 0], hook[n, 1], hook[n, 2]
+        if track_row(corners[n], k[n], weight[n], lengths, g, hook[n], scratch):
+            hook[n, 0], hook[n, 1], hook[n, 2] = before0, before1, before2
+            unresolved[n] = True
+            continue
+        step = max(abs(hook[n, 0] - before0), abs(hook[n, 1] - before1), abs(hook[n, 2] - before2))
+        settled[n] = step < SETTLED_STEP_M
+        w_next[n, 0], w_next[n, 1] = _rest_rotation_one(hook[n], g)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(
+    transition: np.ndarray,
+    x: np.ndarray,
+    w: np.ndarray,
+    w_next: np.ndarray,
+    force: np.ndarray,
+    x_next: np.ndarray,
+) -> None:
+    """x_next = transition @ [x, w, w_next - w, force] row by row (the exact discretisation
+    with first-order hold on the rest rotation and zero-order hold on the gust)."""
+    state = np.empty(14)
+    for n in range(x.shape[0]):
+        state[:8] = x[n]
+        state[8], state[9] = w[n, 0], w[n, 1]
+        state[10], state[11] = w_next[n, 0] - w[n, 0], w_next[n, 1] - w[n, 1]
+        state[12], state[13] = force[n, 0], force[n, 1]
+        for i in range(8):
+            acc = 0.0
+            for j in range(14):
+                acc += transition[n, i, j] * state[j]
+            x_next[n, i] = acc
+
+
+def compile_kernels() -> None:
+    """Compile every kernel of the plant, or load it from numba's disk cache: a default rig
+    built, commanded, stepped and read, and the actuator law on arrays (the MuJoCo engine's
+    use). `make venv` runs it, so that no node compiles when it starts."""
+    from cable_rig_sim.actuators import unit_step
+
+    rig = RigBatch([RigParams(), RigParams(wind_force_std_n=1.0, slider_mass_kg=2.0)], [0, 1],
+                   unit_backlash_mm=[0.0, 0.5])  # fmt: skip
+    rig.command(np.array([[0.01, -0.02], [0.0, 0.01]]))
+    for _ in range(3):
+        rig.step(0.01)
+        _ = rig.specific_force_m_s2, rig.true_tilt_rad, rig.angular_velocity_rad_s
+    _ = rig.rest_tilt_rad
+    unit_step(np.zeros(2), np.zeros(2), np.ones(2), 0.01, 0.01, 0.1)

@@ -4,7 +4,7 @@ Energy formulation of rig-physics.md: the hook position h minimises
 ``sum_i k/2 * max(|h - P_i| - l_i, 0)^2 - W * |h - G|``. The max() makes the legs
 tension-only, so the leg that goes slack (four legs over-constrain one point) needs no
 special case. The solve is vectorised over many unit positions; the stepping loop tracks
-the equilibrium by Newton continuation (`track_bridle`). The energy's derivatives and the
+the equilibrium by Newton continuation (`track_row`). The energy's derivatives and the
 tracking are compiled kernels (numba), one row at a time.
 """
 
@@ -107,7 +107,8 @@ class Bridle:
 
     def lengths_m(self, u: np.ndarray) -> np.ndarray:
         """Unstretched leg lengths (N, 4): l_A = L0 - u_x, l_B = L0 - u_y, l_C, l_D = L0 + u."""
-        lengths: np.ndarray = self.rest_length_m[:, None] + u @ _LEG_SIGNS
+        lengths = np.empty((len(u), 4))
+        _lengths(self.rest_length_m, np.ascontiguousarray(u, dtype=float), lengths)
         return lengths
 
     def tensions_n(self, h: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -118,10 +119,9 @@ class Bridle:
 
     def cog_m(self, u: np.ndarray) -> np.ndarray:
         """Combined CoG (N, 3) at unit positions u (N, 2): the sliders sit at -u_k e_k."""
-        if not self.slider_share.any():  # massless sliders: G does not move
-            return self.cog_at_zero_m
-        shift = u[:, :1] * self.e1 + u[:, 1:2] * self.e2
-        cog: np.ndarray = self.cog_at_zero_m - self.slider_share[:, None] * shift
+        cog = np.empty((len(u), 3))
+        u = np.ascontiguousarray(u, dtype=float)
+        _cogs(self.cog_at_zero_m, self.slider_share, self.e1, self.e2, u, cog)
         return cog
 
 
@@ -150,6 +150,46 @@ KINK_ITERATIONS = 6
 KINK_TOL_M = 1e-9
 # A row counts as settled once its Newton step is below this (its error is then ~1e-20 m).
 SETTLED_STEP_M = 1e-12
+
+
+@njit(cache=True, error_model="numpy")
+def lengths_row(rest_length: float, slider: np.ndarray, out: np.ndarray) -> None:
+    """Unstretched leg lengths (4,) of one row at slider positions (2,)."""
+    out[0], out[1] = rest_length - slider[0], rest_length - slider[1]
+    out[2], out[3] = rest_length + slider[0], rest_length + slider[1]
+
+
+@njit(cache=True, error_model="numpy")
+def cog_row(
+    cog0: np.ndarray,
+    share: float,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    slider: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Combined CoG (3,) of one row at slider positions (2,): the sliders sit at -s_k e_k."""
+    for j in range(3):
+        out[j] = cog0[j] - share * (slider[0] * e1[j] + slider[1] * e2[j])
+
+
+@njit(cache=True, error_model="numpy")
+def _lengths(rest_length: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+    for n in range(u.shape[0]):
+        lengths_row(rest_length[n], u[n], out[n])
+
+
+@njit(cache=True, error_model="numpy")
+def _cogs(
+    cog0: np.ndarray,
+    share: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    u: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    for n in range(u.shape[0]):
+        cog_row(cog0[n], share[n], e1[n], e2[n], u[n], out[n])
 
 
 @njit(cache=True, error_model="numpy")
@@ -249,47 +289,57 @@ def _row_taut(c: np.ndarray, lengths: np.ndarray, h: np.ndarray, taut: np.ndarra
 
 
 @njit(cache=True, error_model="numpy")
-def _track_rows(
-    corners: np.ndarray,
-    k: np.ndarray,
-    w: np.ndarray,
+def track_row(
+    c: np.ndarray,
+    k: float,
+    w: float,
     lengths: np.ndarray,
     g: np.ndarray,
-    h: np.ndarray,
-    todo: np.ndarray,
-    new: np.ndarray,
-    size: np.ndarray,
-    unresolved: np.ndarray,
-) -> None:
-    """`track_bridle` for the rows in ``todo``: new hooks, step sizes, and whether a row's
-    active set still changed after KINK_ITERATIONS (it needs the damped solve)."""
-    grad, hess, step = np.empty(3), np.empty((3, 3)), np.empty(3)
+    hook: np.ndarray,
+    scratch: np.ndarray,
+) -> bool:
+    """One step of the rest pose's tracking for one row: moves ``hook`` (3,) in place.
+
+    The incremental solve of the stepping loop (Newton continuation along the units' path):
+    a unit moves at most a few hundredths of a mm per physics step, so one Newton iteration
+    from the previous equilibrium lands within about 1e-9 m of the new one, and the
+    iterations of the following steps remove what is left. Where the step makes a leg
+    change between taut and slack (a kink of the energy, where the local quadratic model
+    does not hold and plain Newton can cycle), the row iterates on until its active set
+    holds and the step is small. Returns True if it still switched after KINK_ITERATIONS:
+    then the caller finishes the row with the damped solver. ``scratch``: (5, 4) floats.
+    """
+    grad, step = scratch[0, :3], scratch[1, :3]
+    hess = scratch[2:5, :3]
     taut, after = np.empty(4, dtype=np.bool_), np.empty(4, dtype=np.bool_)
-    for n in range(h.shape[0]):
-        new[n] = h[n]
-        size[n], unresolved[n] = 0.0, False
-        if not todo[n]:
-            continue
-        c, hook = corners[n], new[n]
-        kink, first = True, True
-        for _ in range(KINK_ITERATIONS + 1):
-            _row_gradient_hessian(c, k[n], w[n], lengths[n], g[n], hook, grad, hess, taut)
-            _solve_symmetric3(hess, grad, step)
-            hook -= step
-            _row_taut(c, lengths[n], hook, after)
-            kink = False
-            for i in range(4):
-                kink |= taut[i] != after[i]
-            if not first:  # a row at a kink iterates until its step is small too
-                kink |= max(abs(step[0]), abs(step[1]), abs(step[2])) > KINK_TOL_M
-            if not kink:
-                break
-            first = False
-        unresolved[n] = kink
-        size[n] = max(abs(hook[0] - h[n, 0]), abs(hook[1] - h[n, 1]), abs(hook[2] - h[n, 2]))
+    for it in range(KINK_ITERATIONS + 1):
+        _row_gradient_hessian(c, k, w, lengths, g, hook, grad, hess, taut)
+        _solve_symmetric3(hess, grad, step)
+        hook -= step
+        _row_taut(c, lengths, hook, after)
+        kink = False
+        for i in range(4):
+            kink |= taut[i] != after[i]
+        if it > 0:  # a row at a kink iterates until its step is small too
+            kink |= max(abs(step[0]), abs(step[1]), abs(step[2])) > KINK_TOL_M
+        if not kink:
+            return False
+    return True
 
 
-_LEG_SIGNS = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])  # u -> leg changes
+@njit(cache=True, error_model="numpy")
+def rotation_vector_one(up0: float, up1: float, up2: float) -> tuple[float, float]:
+    """Yaw-free rotation vector (r_x, r_y) of the body->world rotation that maps the unit
+    vector ``up`` to z."""
+    nh = math.hypot(up0, up1)
+    scale = math.atan2(nh, up2) / nh if nh > 1e-15 else 1.0
+    return up1 * scale, -up0 * scale
+
+
+@njit(cache=True, error_model="numpy")
+def _rotation_vectors(up: np.ndarray, out: np.ndarray) -> None:
+    for n in range(up.shape[0]):
+        out[n, 0], out[n, 1] = rotation_vector_one(up[n, 0], up[n, 1], up[n, 2])
 
 
 def solve_statics(
@@ -357,36 +407,6 @@ def solve_bridle(b: Bridle, u: np.ndarray, h0: np.ndarray | None = None) -> Stat
     return _pose(b, h, lengths, g)
 
 
-def track_bridle(
-    b: Bridle, u: np.ndarray, h: np.ndarray, rows: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """One Newton iteration from hook positions h (N, 3) towards the equilibrium at u (N, 2).
-
-    The incremental solve of the stepping loop (Newton continuation along the units' path):
-    a unit moves at most a few hundredths of a mm per physics step, so one iteration from
-    the previous equilibrium lands within about 1e-9 m of the new one, and the iterations
-    of the following steps remove what is left. Where the step would make a leg change
-    between taut and slack (a kink of the energy, where the local quadratic model does not
-    hold and plain Newton can cycle), that row iterates on until its active set holds, and
-    where it keeps switching (it can cycle between the two sides) the damped solver
-    finishes the row. Only ``rows`` (an index array; None: all) are updated, each on its
-    own data alone. Returns the new h and each row's Newton step length in m (0 elsewhere).
-    """
-    n = len(h)
-    todo = np.ones(n, dtype=np.bool_) if rows is None else np.zeros(n, dtype=np.bool_)
-    if rows is not None:
-        todo[rows] = True
-    lengths, g = b.lengths_m(u), b.cog_m(u)
-    new, size, unresolved = np.empty_like(h), np.empty(n), np.empty(n, dtype=np.bool_)
-    _track_rows(b.corners_m, b.stiffness_n_per_m, b.weight_n, lengths, g, h, todo, new, size,
-                unresolved)  # fmt: skip
-    if unresolved.any():
-        kink = np.flatnonzero(unresolved)
-        new[kink] = solve_bridle(b.take(kink), u[kink]).hook_m
-        size[kink] = np.max(np.abs(new[kink] - h[kink]), axis=1)
-    return new, size
-
-
 def _pose(b: Bridle, h: np.ndarray, lengths: np.ndarray, g: np.ndarray) -> StaticPose:
     tension = b.tensions_n(h, lengths)
     up = (h - g) / np.linalg.norm(h - g, axis=1)[:, None]
@@ -408,10 +428,10 @@ def _initial_guess(b: Bridle, u: np.ndarray) -> np.ndarray:
 
 def rotation_vector_from_up(up: np.ndarray) -> np.ndarray:
     """Yaw-free rotation vector(s) (N, 2) of the body->world rotation that maps ``up`` to z."""
-    nh = np.hypot(up[:, 0], up[:, 1])
-    angle = np.arctan2(nh, up[:, 2])
-    scale = np.where(nh > 1e-15, angle / np.where(nh > 1e-15, nh, 1.0), 1.0)
-    return np.column_stack([up[:, 1] * scale, -up[:, 0] * scale])
+    up = np.ascontiguousarray(up, dtype=float)
+    out = np.empty((len(up), 2))
+    _rotation_vectors(up, out)
+    return out
 
 
 def resolve_cog_offset(p: RigParams) -> tuple[float, float, float]:
@@ -521,13 +541,3 @@ class StaticsTable:
             w00 * rx[i][j] + w10 * rx[i + 1][j] + w01 * rx[i][j + 1] + w11 * rx[i + 1][j + 1],
             w00 * ry[i][j] + w10 * ry[i + 1][j] + w01 * ry[i][j + 1] + w11 * ry[i + 1][j + 1],
         )
-
-
-def compile_kernels() -> None:
-    """Compile the kernels (or load them from numba's disk cache): one equilibrium solve and
-    one tracking step of the default rig. `make venv` runs it so that no node compiles."""
-    from cable_rig_sim.params import RigParams as _Params
-
-    b = Bridle.of([_Params()], np.array([[0.0, 0.0, -0.2]]))
-    u = np.zeros((1, 2))
-    track_bridle(b, u + 1e-4, solve_bridle(b, u).hook_m)

@@ -93,7 +93,7 @@ def test_a_level_payload_reads_the_mounting_misalignment() -> None:
     reading = sensor.update(0.0, LEVEL)
     # Independently: the sensor frame is R(mis), so the level table's "up" (0, 0, 1) lies
     # along R^T z in the sensor frame and each axis reads asin(e_k . R^T z).
-    rot = rotation_matrices(*_coefficients(np.radians(mis[0]), np.radians(mis[1])))[0]
+    rot = rotation_matrices(np.radians([mis[0]]), np.radians([mis[1]]))[0]
     d = math.hypot(0.5, 0.3)
     e1, e2 = np.array([0.5, 0.3, 0.0]) / d, np.array([-0.5, 0.3, 0.0]) / d
     up = rot.T @ np.array([0.0, 0.0, 1.0])
@@ -117,14 +117,3 @@ def test_a_yaw_misalignment_couples_the_axes_and_leaves_level_at_zero() -> None:
         SensorErrors(misalignment_deg=(0.0, 20.0, 0.0))
     with pytest.raises(ValueError, match="drift_deg_per_sqrt_s"):
         SensorErrors(drift_deg_per_sqrt_s=-1.0)
-
-
-def _coefficients(a: float, b: float) -> tuple[np.ndarray, ...]:
-    """(a, b, sin t / t, (1 - cos t)/t^2) for rotation_matrices, t = |(a, b)|."""
-    t = math.hypot(a, b)
-    return (
-        np.array([a]),
-        np.array([b]),
-        np.array([math.sin(t) / t]),
-        np.array([(1 - math.cos(t)) / t**2]),
-    )

@@ -1,5 +1,5 @@
 """The compiled statics kernels against a plain numpy reference written here: the energy's
-gradient and Hessian, the Newton step, and the tracking with its kink handling."""
+gradient and Hessian, and the tracking step (`track_row`) with its kink handling."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from cable_rig_sim.statics import (
     Bridle,
     _gradient_hessian,
     solve_bridle,
-    track_bridle,
+    track_row,
 )
 from tests.cable_rig_sim.test_batch import payloads
 
@@ -46,7 +46,7 @@ def reference_gradient_hessian(
 
 
 def reference_track(b: Bridle, u: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """track_bridle's rule, row by row with the reference derivatives and numpy's solve."""
+    """The tracking rule, row by row with the reference derivatives and numpy's solve."""
     lengths, g = b.lengths_m(u), b.cog_m(u)
     new = h.copy()
     for row in range(len(h)):
@@ -69,6 +69,18 @@ def reference_track(b: Bridle, u: np.ndarray, h: np.ndarray) -> tuple[np.ndarray
         else:
             hook = solve_bridle(one, u[row : row + 1]).hook_m
         new[row] = hook[0]
+    return new, np.abs(new - h).max(axis=1)
+
+
+def track(b: Bridle, u: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`track_row` on every row, finished by the damped solve where it says so (as the
+    rig's substep does)."""
+    lengths, g = b.lengths_m(u), b.cog_m(u)
+    new, scratch = h.copy(), np.empty((5, 4))
+    for row in range(len(h)):
+        args = (b.corners_m[row], b.stiffness_n_per_m[row], b.weight_n[row], lengths[row], g[row])
+        if track_row(*args, new[row], scratch):
+            new[row] = solve_bridle(b.take(np.array([row])), u[row : row + 1]).hook_m[0]
     return new, np.abs(new - h).max(axis=1)
 
 
@@ -107,7 +119,7 @@ def test_tracking_equals_the_reference_including_kinks() -> None:
     crossed = 0
     for move_m in (1e-5, 1e-3, 2e-2):
         u2 = np.clip(u + rng.normal(0.0, move_m, u.shape), -0.15, 0.15)
-        got, size = track_bridle(b, u2, h)
+        got, size = track(b, u2, h)
         want, want_size = reference_track(b, u2, h)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
         np.testing.assert_allclose(size, want_size, rtol=0, atol=1e-12)
@@ -118,24 +130,10 @@ def test_tracking_equals_the_reference_including_kinks() -> None:
     assert crossed > 0
 
 
-def test_tracking_only_the_given_rows_leaves_the_others_untouched() -> None:
-    b, u = bridles(8)
-    h = solve_bridle(b, u).hook_m
-    u2 = u + 1e-3
-    rows = np.array([1, 4, 6])
-    got, size = track_bridle(b, u2, h, rows)
-    alone = [track_bridle(b.take(np.array([i])), u2[i : i + 1], h[i : i + 1]) for i in range(8)]
-    for i in range(8):
-        if i in rows:  # a row's numbers do not depend on the other rows, to the bit
-            assert np.array_equal(got[i], alone[i][0][0]) and size[i] == alone[i][1][0]
-        else:
-            assert np.array_equal(got[i], h[i]) and size[i] == 0.0
-
-
 def test_a_default_rig_tracks_to_the_solved_equilibrium() -> None:
     b = Bridle.of([RigParams()], np.array([[0.0, 0.0, -0.2]]))
     u = np.array([[0.03, -0.05]])
     h = solve_bridle(b, np.zeros((1, 2))).hook_m
     for _ in range(20):  # a few iterations from far off
-        h, _ = track_bridle(b, u, h)
+        h, _ = track(b, u, h)
     np.testing.assert_allclose(h, solve_bridle(b, u).hook_m, rtol=0, atol=1e-12)
