@@ -48,6 +48,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from cable_rig_sim import ros_params
+from cable_rig_sim.batch import compile_kernels
 from cable_rig_sim.engines import DIFFERENCES, make_rig
 from cable_rig_sim.pacing import PaceMeter, StepPacer
 from cable_rig_sim.params import RigParams, StaticsError
@@ -502,4 +503,11 @@ def _executor() -> MultiThreadedExecutor:
 
 
 # Started by ``cable-rig-sim`` (cable_rig_sim.main): a bad parameter is one line and exit 2.
-NODE_SPEC = NodeSpec(CableRigSimNode, (*_BUILD_ERRORS, TypeError, ParameterException), _executor)
+# The plant's kernels are loaded from numba's cache before rclpy starts (about 0.3 s): a
+# signal then still ends the process at once, where during the node's build it would wait.
+NODE_SPEC = NodeSpec(
+    CableRigSimNode,
+    (*_BUILD_ERRORS, TypeError, ParameterException),
+    _executor,
+    prepare=compile_kernels,
+)

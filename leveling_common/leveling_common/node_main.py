@@ -28,6 +28,7 @@ anything else is a bug, and Python's own 1 with its traceback says so.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 import signal
@@ -59,11 +60,14 @@ class NodeSpec:
         make_executor: builds the executor (default: rclpy's single-threaded one, which
             serves every kind of entity; ``events_executor`` costs a node a fraction of the
             CPU, but serves no Python waitables or guard conditions).
+        prepare: slow start-up work that needs no ROS (loading compiled code), run while
+            a stop signal still ends the process at once, before rclpy.init.
     """
 
     make_node: Callable[[], Node]
     startup_errors: tuple[type[BaseException], ...]
     make_executor: Callable[[], Executor] | None = None
+    prepare: Callable[[], None] | None = None
 
 
 class StopSignals:
@@ -204,6 +208,8 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
         spec = importlib.import_module(node_module).NODE_SPEC
         if not isinstance(spec, NodeSpec):
             raise TypeError(f"{node_module}.NODE_SPEC is not a NodeSpec")
+        if spec.prepare is not None:
+            spec.prepare()
         stop.defer()
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -220,6 +226,10 @@ def run_node(prog: str, node_module: str, args: list[str] | None = None) -> None
             except spec.startup_errors as error:
                 _fail(prog, str(error) or type(error).__name__)
             spinner.add_node(node)
+            # What start-up made (modules, compiled code, the node) lives to the end: out of
+            # the collector's sight, neither the periodic collections nor the one at exit
+            # walk it (with numba loaded that one took 0.5 s, 1.4 s on a loaded machine).
+            gc.freeze()
             with stop.waking(node, spinner):
                 spin_until_stopped(spinner, stop)
         finally:
