@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numba import njit
 
-from cable_rig_sim.actuators import check_backlash_mm, unit_step_one
+from cable_rig_sim.actuators import check_backlash_mm, unit_step, unit_step_one
 from cable_rig_sim.dynamics import BodyModel, build_body_models, continuous, discretise
 from cable_rig_sim.params import RigParams
 from cable_rig_sim.statics import (
@@ -555,9 +555,8 @@ def _advance(
 def compile_kernels() -> None:
     """Compile every kernel of the plant, or load it from numba's disk cache: a default rig
     built, commanded, stepped and read, and the actuator law on arrays (the MuJoCo engine's
-    use). `make venv` runs it, so that no node compiles when it starts."""
-    from cable_rig_sim.actuators import unit_step
-
+    use). `make venv` runs it, so that no node compiles when it starts, and the rig node
+    before rclpy starts, so that loading them does not delay a stop (NodeSpec.prepare)."""
     rig = RigBatch([RigParams(), RigParams(wind_force_std_n=1.0, slider_mass_kg=2.0)], [0, 1],
                    unit_backlash_mm=[0.0, 0.5])  # fmt: skip
     rig.command(np.array([[0.01, -0.02], [0.0, 0.01]]))
