@@ -8,7 +8,8 @@ interval, m, labelled in ``layout.dim``) and /diagnostics; offers ``~/enable``
 (std_srvs/SetBool). Names are relative (``leveling_common.interface``): without a
 namespace they resolve to /rig/..., /leveling/output and /leveling_controller/enable.
 All behaviour is in ``leveling_controller.policy``: this module converts units (rad -> deg
-in, mm -> m out) and messages, once, and runs the policy on a timer at ``rate_hz``.
+in, mm -> m out) and messages, once, and steps the policy on every angle sample (it
+decides on a sample at once, at most once per period) and on a timer at ``rate_hz``.
 
 With ``use_sim_time`` the timer and the sample clock follow /clock. A missing or invalid
 model file, or one whose gains are implausible for the rig, ends the process at start-up
@@ -114,7 +115,8 @@ class ControllerNodeConfig:
     rate_hz: float = field(
         default=50.0,
         metadata=ros.param(
-            "control rate, Hz (each new angle sample is used at the next tick)",
+            "control rate, Hz: an angle sample is decided on as it arrives, at most once "
+            "per period; the timer at this rate handles stale samples and stops",
             (1.0, 1000.0),
             read_only=True,
         ),
@@ -347,7 +349,12 @@ class LevelingControllerNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         result = super().on_activate(state)  # the lifecycle publishers
-        self.policy = LevelingPolicy(self.model, self._config(), enabled=self._operator_enabled)
+        self.policy = LevelingPolicy(
+            self.model,
+            self._config(),
+            enabled=self._operator_enabled,
+            period_s=1.0 / self.config.rate_hz,
+        )
         self._last_decision = None
         self.get_logger().info(
             f"activated: step fraction {self.policy.config.step_fraction:g}, "
@@ -431,7 +438,9 @@ class LevelingControllerNode(LifecycleNode):
         self._received["samples"] += 1
         if self.policy is not None:  # inactive: received, not used
             theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
-            self.policy.add_sample(self._now_s(), theta_deg)
+            now = self._now_s()
+            self.policy.add_sample(now, theta_deg)
+            self._tick(now)  # decide now, not at the next tick (the policy's rate limit)
 
     def _on_imu(self, msg: Imu) -> None:
         self._received["samples"] += 1
@@ -440,9 +449,9 @@ class LevelingControllerNode(LifecycleNode):
         a = msg.linear_acceleration
         theta_deg = self._imu.angles_deg((a.x, a.y, a.z))
         # A non-finite reading goes to the policy as NaN: rejected and counted there.
-        self.policy.add_sample(
-            self._now_s(), (math.nan, math.nan) if theta_deg is None else theta_deg
-        )
+        now = self._now_s()
+        self.policy.add_sample(now, (math.nan, math.nan) if theta_deg is None else theta_deg)
+        self._tick(now)  # decide now, not at the next tick (the policy's rate limit)
 
     def _on_joints(self, msg: JointState) -> None:
         self._received["joint_states"] += 1
@@ -476,8 +485,10 @@ class LevelingControllerNode(LifecycleNode):
         return response
 
     # ------------------------------------------------------------------ control
-    def _tick(self) -> None:
-        now = self._now_s()
+    def _tick(self, now: float | None = None) -> None:
+        """A control step: on the timer, and on every angle sample (``now``: its time)."""
+        if now is None:
+            now = self._now_s()
         if self._joint_arrived:  # in every state: positions heard while inactive age too
             self._joint_time_s, self._joint_arrived = now, False
         if self.policy is not None:

@@ -240,6 +240,11 @@ class PolicyBatch:
 
     Row i runs ``models[model_index[i]]`` with ``configs[i]``; rows never depend on one
     another. The logic is :class:`LevelingPolicy`'s (which is this class with N = 1).
+
+    A row decides on a new sample at the first step that finds it, but at most once per
+    ``period_s`` (a sensor faster than the control rate is averaged, not followed), so the
+    caller steps on every sample's arrival for the least latency and on a timer at that
+    period for the rest (stale samples, stops).
     """
 
     # One (N,) array per PolicyConfig field, set by reconfigure.
@@ -259,8 +264,10 @@ class PolicyBatch:
         configs: Sequence[PolicyConfig],
         model_index: Sequence[int] | None = None,
         enabled: bool = True,
+        period_s: float = 0.0,
     ) -> None:
         n = len(configs)
+        self.period_s = period_s
         self.models = list(models)
         self.model_index = (
             np.zeros(n, dtype=int) if model_index is None else np.asarray(model_index)
@@ -281,6 +288,8 @@ class PolicyBatch:
         self._new_sample = np.zeros(n, dtype=bool)
         self._stop_pending = np.zeros(n, dtype=bool)  # send the current position once
         self._reason_set = np.zeros(n, dtype=bool)
+        self._decided_s = np.full(n, -math.inf)  # the last decision, for period_s
+        self._all = np.ones(n, dtype=bool)
         self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
 
     @property
@@ -336,16 +345,24 @@ class PolicyBatch:
         self._set(rows & (self.state == _DISABLED), _HOLD, Reason.ENABLED)
 
     # ----------------------------------------------------------------- control step
-    def step(self, t_s: float, unit_pos_m: np.ndarray, pos_ok: np.ndarray) -> BatchDecision:
-        """One control step at time t_s with the measured unit positions (N, 2) in m.
+    def step(
+        self,
+        t_s: float,
+        unit_pos_m: np.ndarray,
+        pos_ok: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> BatchDecision:
+        """One control step at time t_s with the measured unit positions (N, 2) in m, of the
+        rows of the mask ``rows`` (N,) (default all; the others are left as they are).
 
         On entering HOLD, FAULT or DISABLED a row stops its units where they are (target =
         current position), as soon as its positions are known (``pos_ok``).
         """
         n = self.n
         nan2 = np.full((n, 2), math.nan)
+        stepped = self._all if rows is None else rows
         self._reason_set = np.zeros(n, dtype=bool)
-        live = self.state < _FAULT  # HOLD, LEVELING or LEVEL
+        live = stepped & (self.state < _FAULT)  # HOLD, LEVELING or LEVEL
         age_s = t_s - self.last_sample_s  # NaN: no sample yet (no comparison holds)
         timely = live & (age_s <= self._sample_timeout_s)
         placed = timely & pos_ok
@@ -360,10 +377,15 @@ class PolicyBatch:
                 (placed & ~rest, Reason.FILLING),
             ):
                 self._hold(rows, why)
-        fresh = rest & self._new_sample
+        new = rest & self._new_sample
+        elapsed_s = t_s - self._decided_s  # < 0: time went back (a simulation reset)
+        fresh = new & ((elapsed_s >= self.period_s - 1e-9) | (elapsed_s < 0.0))
+        # A sample within period_s of the last decision waits; any other is used or dropped.
+        self._new_sample &= ~stepped | (new & ~fresh)
         if not fresh.any():  # nothing to decide: at most a pending stop
             none = np.zeros(n, dtype=bool)
-            return self._finish(unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
+            return self._finish(stepped, unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
+        self._decided_s = np.where(fresh, t_s, self._decided_s)
         target = np.full((n, 2), math.nan)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
         worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)
@@ -390,10 +412,13 @@ class PolicyBatch:
             saturated = act & np.any(clipped != wanted, axis=1)
             target = np.where(act[:, None], clipped, math.nan)
             self._set(act, _LEVELING, Reason.LEVELING)
-        return self._finish(unit_pos_m, pos_ok, target, u_mm, lower, upper, theta, saturated)
+        return self._finish(
+            stepped, unit_pos_m, pos_ok, target, u_mm, lower, upper, theta, saturated
+        )
 
     def _finish(
         self,
+        stepped: np.ndarray,
         unit_pos_m: np.ndarray,
         pos_ok: np.ndarray,
         target: np.ndarray,
@@ -403,8 +428,7 @@ class PolicyBatch:
         theta: np.ndarray,
         saturated: np.ndarray,
     ) -> BatchDecision:
-        self._new_sample = np.zeros(self.n, dtype=bool)
-        stop = self._stop_pending & pos_ok
+        stop = self._stop_pending & pos_ok & stepped
         if stop.any():
             self._stop_pending &= ~stop
             target = np.where(stop[:, None], self._clip(unit_pos_m), target)
@@ -462,17 +486,23 @@ class PolicyBatch:
 class LevelingPolicy:
     """Inverse-model levelling with HOLD / LEVELING / LEVEL / FAULT / DISABLED states.
 
-    Feed every angle sample to :meth:`add_sample` and call :meth:`step` at the control
-    rate. Both take the caller's clock; nothing here reads a clock. The logic is one row
-    of a :class:`PolicyBatch`; this class adds the checks of single inputs and the words.
+    Feed every angle sample to :meth:`add_sample` and call :meth:`step` after it, and on a
+    timer at the control period ``period_s``: a new sample is decided on at once, but at
+    most once per period (see :class:`PolicyBatch`). Both take the caller's clock; nothing
+    here reads a clock. The logic is one row of a :class:`PolicyBatch`; this class adds the
+    checks of single inputs and the words.
     """
 
     def __init__(
-        self, model: InverseModel, config: PolicyConfig | None = None, enabled: bool = True
+        self,
+        model: InverseModel,
+        config: PolicyConfig | None = None,
+        enabled: bool = True,
+        period_s: float = 0.0,
     ) -> None:
         self.model = model
         self.config = config or PolicyConfig()
-        self._batch = PolicyBatch([model], [self.config], enabled=enabled)
+        self._batch = PolicyBatch([model], [self.config], enabled=enabled, period_s=period_s)
         self.zero_output_mm = self._batch.zero_output_mm[0].copy()
         self._reason = "waiting for angle samples" if enabled else "disabled at start-up"
         self._one = np.ones(1, dtype=bool)

@@ -12,7 +12,8 @@ and the integrator is back-calculated from it. Safety as the policy: non-finite 
 are rejected, outside +-6 deg it stops the units and latches.
 
 N controllers step at once as arrays (rows never depend on one another), as the
-fuzzy policies do, so the batched engine (episodes.simulate) runs the baseline too.
+fuzzy policies do, so the batched engine (episodes.simulate) runs the baseline too; like
+them, a row decides on a new sample at once, at most once per ``period_s``.
 """
 
 from __future__ import annotations
@@ -51,14 +52,16 @@ class CrossedPI:
     """N PI controllers on the crossed axes: unit x acts on theta_y, unit y on theta_x,
     both negatively. The interface of `PolicyBatch` that episodes use."""
 
-    def __init__(self, n: int, config: PIConfig | None = None) -> None:
+    def __init__(self, n: int, config: PIConfig | None = None, period_s: float = 0.0) -> None:
         self.config = cfg = config or PIConfig()
+        self.period_s = period_s
         window = np.full(n, cfg.filter_window_s)
         self._average = MovingAverage(window, window)
         self._integral_mm = np.zeros((n, 2))
         self._last_s = np.full(n, math.nan)  # NaN: the integrator is not started yet
         self._state = np.full(n, _RUNNING)
         self._fresh = np.zeros(n, dtype=bool)
+        self._decided_s = np.full(n, -math.inf)
 
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
         """Take [theta_x, theta_y] (N, 2) in deg where ``present``; returns used (N,)."""
@@ -68,15 +71,26 @@ class CrossedPI:
             self._fresh |= use
         return use
 
-    def step(self, t_s: float, unit_pos_m: np.ndarray, pos_ok: np.ndarray) -> PIDecision:
+    def step(
+        self,
+        t_s: float,
+        unit_pos_m: np.ndarray,
+        pos_ok: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> PIDecision:
         """One control step at t_s with the unit positions (N, 2) in m (always known here:
-        ``pos_ok`` is the policy's argument, unused)."""
+        ``pos_ok`` is the policy's argument, unused), of the rows of the mask ``rows``
+        (default all)."""
         cfg = self.config
         target = np.full(unit_pos_m.shape, math.nan)
-        go = (self._state != _FAULT) & self._fresh & self._average.warm(t_s)
+        due = t_s - self._decided_s >= self.period_s - 1e-9
+        go = (self._state != _FAULT) & self._fresh & self._average.warm(t_s) & due
+        if rows is not None:
+            go &= rows
         if not go.any():
             return PIDecision(target)
         self._fresh &= ~go
+        self._decided_s[go] = t_s
         pos_mm = unit_pos_m * 1e3
         theta = self._average.mean()
         worst = np.max(np.abs(np.where(go[:, None], theta, 0.0)), axis=1)

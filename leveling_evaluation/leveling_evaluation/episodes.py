@@ -158,7 +158,9 @@ class _Controllers(Protocol):
 
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray: ...
 
-    def step(self, t_s: float, unit_pos_m: np.ndarray, pos_ok: np.ndarray) -> _Targets: ...
+    def step(
+        self, t_s: float, unit_pos_m: np.ndarray, pos_ok: np.ndarray, rows: np.ndarray | None
+    ) -> _Targets: ...
 
 
 class _Targets(Protocol):
@@ -202,12 +204,13 @@ def _configs(specs: Sequence[EpisodeSpec]) -> list[EpisodeConfig]:
 
 def _controllers(specs: Sequence[EpisodeSpec], configs: Sequence[EpisodeConfig]) -> _Controllers:
     """The baseline's rows (all or none of a batch) or the fuzzy policies."""
+    period_s = 1.0 / configs[0].control_rate_hz
     if specs[0].controller == "pi":
-        return CrossedPI(len(specs))
+        return CrossedPI(len(specs), period_s=period_s)
     keys = sorted({(s.model_path, s.controller) for s in specs})
     models = [network(*k) for k in keys]
     index = [keys.index((s.model_path, s.controller)) for s in specs]
-    return PolicyBatch(models, [c.policy for c in configs], index)
+    return PolicyBatch(models, [c.policy for c in configs], index, period_s=period_s)
 
 
 def _run_batch(specs: Sequence[EpisodeSpec], configs: Sequence[EpisodeConfig]) -> _Trace:
@@ -232,11 +235,14 @@ def _run_batch(specs: Sequence[EpisodeSpec], configs: Sequence[EpisodeConfig]) -
         now = rig.time_s
         reading = sensor.update(now, rig.specific_force_m_s2)
         present = ~np.isnan(reading[:, 0])
-        if present.any():
+        sampled = present.any()
+        if sampled:
             policy.add_samples(now, reading, present)
-        if now >= next_tick_s - 1e-9:
+        tick = now >= next_tick_s - 1e-9
+        if tick:
             next_tick_s += period_s * max(1, math.floor((now - next_tick_s) / period_s) + 1)
-            decision = policy.step(now, rig.u, pos_ok)
+        if tick or sampled:  # every row on the timer, a row also on its own samples
+            decision = policy.step(now, rig.u, pos_ok, None if tick else present)
             send = np.flatnonzero(~np.isnan(decision.target_m[:, 0]))
             if len(send):
                 rig.command(decision.target_m[send], send)

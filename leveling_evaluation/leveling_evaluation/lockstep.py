@@ -2,8 +2,9 @@
 
 The same pure pieces the nodes wrap, at their rates on one simulated clock: the rig is
 stepped by ``physics_dt_s`` (the rig node's step), the inclinometer sees every step's
-specific force (the /rig/imu stream) and emits at its own rate, the controller takes every
-sample and decides at ``control_rate_hz`` (the node's timer). A command acts from the next
+specific force (the /rig/imu stream) and emits at its own rate, the controller steps on
+every sample as it arrives (deciding on it at once, at most once per control period) and
+on its timer at ``control_rate_hz``, as the node does. A command acts from the next
 physics step on, as a message would. The objects are the N = 1 rows of the batched classes
 (`episodes.simulate` runs many episodes through the batched ones with this same loop), so
 both paths give the same numbers.
@@ -159,8 +160,10 @@ def run_loop(
         if reading is not None:
             controller.add_sample(now, reading)
             measured[i] = reading
-        if now >= next_tick_s - 1e-9:
+        tick = now >= next_tick_s - 1e-9
+        if tick:
             next_tick_s += period_s * max(1, math.floor((now - next_tick_s) / period_s) + 1)
+        if tick or reading is not None:  # the node steps on its timer and on every sample
             decision = controller.step(now, rig.unit_pos_m)
             state = str(decision.state)
             if decision.target_m is not None:
@@ -195,7 +198,7 @@ def run_episode(
     cfg = config or EpisodeConfig()
     rig = make_rig(cfg.engine, cfg.rig, cfg.seed, cfg.unit_backlash_mm)
     sensor = Inclinometer(cfg.sensor, seed=cfg.seed, errors=cfg.sensor_errors)
-    policy = LevelingPolicy(model, cfg.policy)
+    policy = LevelingPolicy(model, cfg.policy, period_s=1.0 / cfg.control_rate_hz)
     return run_loop(
         rig, sensor, policy, cfg.duration_s, cfg.physics_dt_s, cfg.control_rate_hz, sample_hook
     )

@@ -2,8 +2,9 @@
 
 The bag's /rig/inclination and /rig/joint_states drive a fresh `LevelingPolicy` the way
 `leveling_controller.node` drives it: every angle sample goes to ``add_sample`` at the time
-the node received it, joint states are kept with the time of the first tick after them
-(stale ``joint_timeout_s`` later), and ``step`` runs on the node's timer grid. Each control tick's
+the node received it and is followed by a ``step`` at that time, ``step`` also runs on the
+node's timer grid, and joint states are kept with the time of the first step after them
+(stale ``joint_timeout_s`` later). Each step's (each tick's)
 outcome is compared with what the node published at that tick: /rig/position_commands,
 /leveling/output and the state in its /diagnostics. Replaying a run with the model it was
 recorded with reproduces its commands to floating-point precision (docs/replay.md); a new
@@ -21,22 +22,27 @@ the node took it):
   with the sim time it publishes). ``wall``: the node's time is the message's log time.
   ``auto`` picks ``sim`` when the controller's /diagnostics stamps follow that sim clock
   rather than the wall clock (without diagnostics: when the bag has /clock).
-* Ticks. rcl's timer: the first at one period after the start (sim time starts at 0), the
-  next one period later, skipping whole periods the clock jumped over; a sim-time tick
-  reads the /clock value that made it due. In wall mode the grid's phase comes from the
-  controller's /diagnostics stamps (its clock at a tick); a tick's time is its diagnostics
-  stamp, else its first publication's log time, else its grid point (approximate: a wall
+* Ticks. Every angle sample's arrival, and rcl's timer: the first at one period after the
+  start (sim time starts at 0), the next one period later, skipping whole periods the clock
+  jumped over; a sim-time tick reads the /clock value that made it due. A sample and a
+  timer tick at the same sim time are one tick: the node's two steps there, in either
+  order, decide the same (the sample's step decides; the other finds nothing new). In
+  sim mode a diagnostics stamp is the node's clock at its step, so it must be a tick's time.
+  In wall mode the timer grid's phase comes from the controller's /diagnostics stamps away
+  from samples (its clock at a timer tick); a timer tick's time is its diagnostics stamp,
+  else its first publication's log time, else its grid point, and a publication goes to
+  the later of its nearest grid point and the latest sample before it (approximate: a wall
   timer fires late by a varying amount).
-* Ties. An angle sample or joint state received at the same sim time as a tick may have
-  been taken before or after the tick (executor order). Messages logged after the tick's
-  own publications were certainly taken after it; for the rest a convention applies, and
-  ``auto`` infers it from the recording without the model: a recorded /leveling/output
-  needs a new sample at its tick, and ``target - position`` of a recorded command is
+* Ties. A joint state received at the same sim time as a tick may have been taken before
+  or after the tick (executor order). Messages logged after the tick's own publications
+  were certainly taken after it; for the rest a convention applies, and ``auto`` infers it
+  from the recording without the model: ``target - position`` of a recorded command is
   ``step_fraction * (u - u(0))`` with one constant u(0) for the whole run.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -95,7 +101,7 @@ class Topics:
 
 @dataclass(frozen=True)
 class ReplayOptions:
-    """How the node ran: its rate, freshness limit, tuning, clock and tie conventions.
+    """How the node ran: its rate, freshness limit, tuning, clock and joint-state tie.
 
     Attributes:
         rate_hz: the node's ``rate_hz`` parameter.
@@ -103,8 +109,7 @@ class ReplayOptions:
         command_keepalive_s: the node's ``command_keepalive_s`` parameter.
         policy: the node's tuning (its PolicyConfig parameters).
         clock: ``sim``, ``wall`` or ``auto`` (see the module docstring).
-        sample_tie: angle samples at a tick's sim time: taken ``before`` or ``after`` it.
-        joint_tie: the same for joint states.
+        joint_tie: joint states at a tick's sim time: taken ``before`` or ``after`` it.
         topics: topic names.
         max_gap_s: a longer jump in log time between two messages is refused rather than
             ticked through (a bad timestamp would otherwise mean hours of empty ticks).
@@ -115,7 +120,6 @@ class ReplayOptions:
     command_keepalive_s: float = 0.5
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     clock: ClockMode = "auto"
-    sample_tie: Tie = "auto"
     joint_tie: Tie = "auto"
     topics: Topics = field(default_factory=Topics)
     max_gap_s: float = 60.0
@@ -124,11 +128,8 @@ class ReplayOptions:
         positive_finite(self, "rate_hz", "joint_timeout_s", "command_keepalive_s", "max_gap_s")
         if self.clock not in ("auto", "sim", "wall"):
             raise ValueError(f"clock must be auto, sim or wall, got {self.clock!r}")
-        for name in ("sample_tie", "joint_tie"):
-            if getattr(self, name) not in ("auto", "before", "after"):
-                raise ValueError(
-                    f"{name} must be auto, before or after, got {getattr(self, name)!r}"
-                )
+        if self.joint_tie not in ("auto", "before", "after"):
+            raise ValueError(f"joint_tie must be auto, before or after, got {self.joint_tie!r}")
 
 
 @dataclass(frozen=True)
@@ -193,7 +194,7 @@ class ReplaySummary:
         states_compared: recorded /diagnostics states matched to a replayed tick.
         states_agreeing: of those, how many equal the replay's state at that tick.
         unmatched_recorded: recorded publications no replayed tick explains.
-        clock: the clock mode used; sample_tie, joint_tie: the conventions used.
+        clock: the clock mode used; joint_tie: the convention used.
     """
 
     ticks: int
@@ -210,7 +211,6 @@ class ReplaySummary:
     states_agreeing: int
     unmatched_recorded: int
     clock: str
-    sample_tie: str
     joint_tie: str
 
     @property
@@ -233,7 +233,7 @@ class ReplaySummary:
     def lines(self) -> list[str]:
         """The summary for people, one fact per line."""
         return [
-            f"clock {self.clock}, ties: samples {self.sample_tie}, joint states {self.joint_tie}",
+            f"clock {self.clock}, joint-state tie {self.joint_tie}",
             f"ticks {self.ticks}, decisions {self.decisions}",
             f"commands: replayed {self.replay_commands}, recorded {self.recorded_commands}, "
             f"at the same tick {self.matched_commands}, max |difference| "
@@ -399,10 +399,12 @@ def _sim_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
         if e.kind == "clock":
             now_ns = e.value
             if now_ns >= next_ns:
-                ticks[now_ns] = _Tick(now_ns)
+                ticks.setdefault(now_ns, _Tick(now_ns))
                 next_ns = _rcl_next(next_ns, now_ns, period_ns)
         elif e.kind in ("inclination", "joints"):
             inputs.append(_Input(e.kind, now_ns, e.log_ns, e.value))
+            if e.kind == "inclination":  # the node steps on every sample
+                ticks.setdefault(now_ns, _Tick(now_ns))
         elif e.kind == "diag":
             pending.append(Event(e.kind, e.log_ns, e.value, e.stamp_ns))  # stamp = tick time
         else:
@@ -420,10 +422,18 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     ]
     if not inputs:
         return _Timeline("wall", [], [], 0)
-    # The controller's diagnostics stamps are its clock at ticks: they give the grid's phase.
-    marks = [e.stamp_ns for e in events if e.kind == "diag"] or [
-        e.log_ns for e in events if e.kind in ("command", "output")
-    ]
+    samples = [i.t_ns for i in inputs if i.kind == "inclination"]
+    sample_ticks = {t: _Tick(t) for t in samples}
+    near_ns = min(2_000_000, period_ns // 4)  # a sample's step publishes within this
+
+    def sample_step(when_ns: int) -> _Tick | None:
+        """The sample tick whose step published at when_ns, if one is that close before."""
+        i = bisect.bisect_right(samples, when_ns) - 1
+        return sample_ticks[samples[i]] if i >= 0 and when_ns - samples[i] < near_ns else None
+
+    # The controller's diagnostics stamps away from samples are its clock at timer ticks:
+    # they give the grid's phase.
+    marks = [e.stamp_ns for e in events if e.kind == "diag" and sample_step(e.stamp_ns) is None]
     phase_ns = _circular_median([m % period_ns for m in marks], period_ns) if marks else 0
     first, last = inputs[0].t_ns, max(e.log_ns for e in events)
     k0 = (first - phase_ns) // period_ns + 1
@@ -435,8 +445,12 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     stamps: dict[int, int] = {}
     for e in events:
         if e.kind in ("command", "output", "diag"):
-            # A wall timer fires a little after its grid point: the nearest one is its own.
             when = e.stamp_ns if e.kind == "diag" else e.log_ns
+            own = sample_step(when)
+            if own is not None:
+                unmatched += not _attach(own, e)
+                continue
+            # A wall timer fires a little after its grid point: the nearest one is its own.
             grid_ns = round((when - phase_ns) / period_ns) * period_ns + phase_ns
             unmatched += not _attach(ticks.get(grid_ns), e)
             if e.kind == "diag":
@@ -446,7 +460,8 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     # point (the grid's phase is the mean of the stamps, so it includes the mean lateness).
     for grid_ns, tick in ticks.items():
         tick.t_ns = stamps.get(grid_ns, tick.published_log_ns or grid_ns)
-    return _Timeline("wall", inputs, sorted(ticks.values(), key=lambda t: t.t_ns), unmatched)
+    every = [*ticks.values(), *sample_ticks.values()]
+    return _Timeline("wall", inputs, sorted(every, key=lambda t: t.t_ns), unmatched)
 
 
 def _latest(ticks: dict[int, _Tick], grid: list[int], t_ns: int) -> _Tick | None:
@@ -477,18 +492,17 @@ def _attach(tick: _Tick | None, e: Event) -> bool:
     return True
 
 
-def _schedule(
-    timeline: _Timeline, sample_tie: str, joint_tie: str
-) -> Iterator[tuple[_Input | None, _Tick | None]]:
+def _schedule(timeline: _Timeline, joint_tie: str) -> Iterator[tuple[_Input | None, _Tick | None]]:
     """Inputs and ticks in the order the node took them (one of the pair is None).
 
-    An input goes before a tick when the node's clock was earlier when it arrived; at the
-    same time by the tie convention, unless it was logged after the tick's publications.
+    An input goes before a tick when the node's clock was earlier when it arrived, and a
+    sample before the tick of its own time (the step it caused). A joint state at a tick's
+    time goes by the tie convention, unless it was logged after the tick's publications.
     """
     ticks = timeline.ticks
     i = 0
     for inp in timeline.inputs:
-        while i < len(ticks) and not _before(inp, ticks[i], sample_tie, joint_tie):
+        while i < len(ticks) and not _before(inp, ticks[i], joint_tie):
             yield None, ticks[i]
             i += 1
         yield inp, None
@@ -496,39 +510,24 @@ def _schedule(
         yield None, tick
 
 
-def _before(inp: _Input, tick: _Tick, sample_tie: str, joint_tie: str) -> bool:
+def _before(inp: _Input, tick: _Tick, joint_tie: str) -> bool:
+    if inp.kind == "inclination":
+        return inp.t_ns <= tick.t_ns
     if tick.published_log_ns is not None and inp.log_ns > tick.published_log_ns:
         return False  # published after the tick's own publications: taken after the tick
     if inp.t_ns != tick.t_ns:
         return inp.t_ns < tick.t_ns
-    return (sample_tie if inp.kind == "inclination" else joint_tie) == "before"
+    return joint_tie == "before"
 
 
 # ---------------------------------------------------------------------------- tie inference
-def _infer_sample_tie(timeline: _Timeline) -> str:
-    """The convention under which every recorded output had a new sample at its tick."""
-    scores = {}
-    for tie in ("after", "before"):
-        fresh: set[int] = set()
-        new = False
-        for inp, tick in _schedule(timeline, tie, "before"):
-            if inp is not None:
-                new = new or inp.kind == "inclination"
-            elif tick is not None:
-                if new:
-                    fresh.add(tick.t_ns)
-                new = False
-        scores[tie] = sum(t.output is not None and t.t_ns not in fresh for t in timeline.ticks)
-    return min(scores, key=lambda tie: (scores[tie], tie != "after"))
-
-
-def _infer_joint_tie(timeline: _Timeline, sample_tie: str, config: PolicyConfig) -> str:
+def _infer_joint_tie(timeline: _Timeline, config: PolicyConfig) -> str:
     """The convention under which (target - position) / step_fraction - u is one constant."""
     spreads = {}
     for tie in ("before", "after"):
         pos: np.ndarray | None = None
         offsets = []
-        for inp, tick in _schedule(timeline, sample_tie, tie):
+        for inp, tick in _schedule(timeline, tie):
             if inp is not None:
                 if inp.kind == "joints" and inp.value is not None:
                     pos = inp.value
@@ -552,20 +551,17 @@ def replay_events(
     period_ns = round(_NS / opts.rate_hz)
     clock = _detect_clock(events) if opts.clock == "auto" else opts.clock
     timeline = (_sim_timeline if clock == "sim" else _wall_timeline)(events, period_ns)
-    sample_tie = _infer_sample_tie(timeline) if opts.sample_tie == "auto" else opts.sample_tie
     joint_tie = (
-        _infer_joint_tie(timeline, sample_tie, opts.policy)
-        if opts.joint_tie == "auto"
-        else opts.joint_tie
+        _infer_joint_tie(timeline, opts.policy) if opts.joint_tie == "auto" else opts.joint_tie
     )
-    policy = LevelingPolicy(model, opts.policy)
+    policy = LevelingPolicy(model, opts.policy, period_s=1.0 / opts.rate_hz)
     keepalive = Keepalive(opts.command_keepalive_s)
     joint_pos: tuple[float, ...] | None = None
     joint_s = -math.inf
     joint_arrived = False
     records: list[StepRecord] = []
     compared = agreeing = 0
-    for inp, tick in _schedule(timeline, sample_tie, joint_tie):
+    for inp, tick in _schedule(timeline, joint_tie):
         if inp is not None:
             if inp.kind == "inclination":
                 policy.add_sample(inp.t_ns * 1e-9, inp.value)
@@ -601,9 +597,7 @@ def replay_events(
         )
     return ReplayResult(
         records,
-        _summarise(
-            records, len(timeline.ticks), compared, agreeing, timeline, sample_tie, joint_tie
-        ),
+        _summarise(records, len(timeline.ticks), compared, agreeing, timeline, joint_tie),
     )
 
 
@@ -653,7 +647,6 @@ def _summarise(
     compared: int,
     agreeing: int,
     timeline: _Timeline,
-    sample_tie: str,
     joint_tie: str,
 ) -> ReplaySummary:
     def count(attr: str) -> int:
@@ -676,6 +669,5 @@ def _summarise(
         states_agreeing=agreeing,
         unmatched_recorded=timeline.unmatched,
         clock=timeline.clock,
-        sample_tie=sample_tie,
         joint_tie=joint_tie,
     )

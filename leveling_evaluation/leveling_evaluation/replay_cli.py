@@ -97,13 +97,12 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="replay every intact chunk of a damaged bag (default: refuse it)",
     )
-    for name in ("sample", "joint"):
-        p.add_argument(
-            f"--{name}-tie",
-            choices=("auto", "before", "after"),
-            default="auto",
-            help=f"{name} messages at a tick's sim time came before or after it (auto: infer)",
-        )
+    p.add_argument(
+        "--joint-tie",
+        choices=("auto", "before", "after"),
+        default="auto",
+        help="joint states at a step's sim time came before or after it (auto: infer)",
+    )
     return p
 
 
@@ -141,7 +140,6 @@ def _replay(args: argparse.Namespace) -> int:
             joint_timeout_s=args.joint_timeout_s,
             policy=policy_config(args.set),
             clock=args.clock,
-            sample_tie=args.sample_tie,
             joint_tie=args.joint_tie,
             max_gap_s=args.max_gap,
         )

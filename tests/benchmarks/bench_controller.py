@@ -307,8 +307,9 @@ def between_processes(rate_hz: float = 50.0, rounds: int = 3, seconds: float = 1
         floor = np.array(shares[list(procs)[-1]])
         print(
             f"rate_hz {rate_hz:g}, 20 Hz samples, 100 Hz joint states, {rounds} x {seconds:g} s"
-            " side by side; latency /rig/inclination -> its command (includes up to one"
-            f" control period, {1e3 / rate_hz:g} ms, of waiting for the next tick, by design):"
+            " side by side; latency /rig/inclination -> its command (the controllers decide"
+            " on a sample as it arrives; the floor commands on its timer, so it waits up to"
+            f" one period, {1e3 / rate_hz:g} ms; target: controller p99 below one period):"
         )
         for name in procs:
             cpu = 100 * np.array(shares[name])

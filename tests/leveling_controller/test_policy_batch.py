@@ -49,3 +49,73 @@ def test_rows_decide_as_the_same_policies_alone() -> None:
         pos = np.where(np.isnan(d.target_m), pos, d.target_m)
     assert {str(s) for s in states} >= {"HOLD", "LEVELING", "FAULT"}
     assert batch.rejected_samples.tolist() == [p.rejected_samples for p in alone]
+
+
+def test_rows_stepped_on_their_own_samples_decide_as_alone() -> None:
+    """The loops step every row on the timer and a row also when its own sample arrives
+    (``rows``): each row then decides as a policy alone stepped at the same times."""
+    model = paper_model()
+    configs = [PolicyConfig(), PolicyConfig(sample_timeout_s=0.1), PolicyConfig(warmup_s=0.1)]
+    every_ms = [50, 30, 70]  # each row's sensor period: off the 20 ms timer's grid
+    batch = PolicyBatch([model], configs, period_s=0.02)
+    alone = [LevelingPolicy(model, c, period_s=0.02) for c in configs]
+    rng = np.random.default_rng(2)
+    pos = np.zeros((3, 2))
+    decided = [0, 0, 0]
+    reasons: list[str] = []
+    for ms in range(10, 4000, 10):
+        t = ms * 1e-3
+        theta = rng.normal(0.0, 0.05, (3, 2)) + np.array([2.0, -1.0]) * math.exp(-t / 3)
+        present = np.array([ms % e == 0 for e in every_ms])
+        present[1] &= not 1000 <= ms < 1300  # a gap: row 1 goes stale between samples
+        tick = ms % 20 == 0
+        batch.add_samples(t, theta, present)
+        if not (tick or present.any()):
+            continue
+        d = batch.step(t, pos, np.ones(3, dtype=bool), None if tick else present)
+        for i, p in enumerate(alone):
+            if present[i]:
+                p.add_sample(t, theta[i])
+            if not (tick or present[i]):
+                assert np.all(np.isnan(d.target_m[i])) and not d.reason_set[i]
+                continue
+            one = p.step(t, pos[i])
+            assert STATES[d.state[i]] is one.state
+            if one.target_m is None:
+                assert np.all(np.isnan(d.target_m[i]))
+            else:
+                np.testing.assert_allclose(d.target_m[i], one.target_m, rtol=0, atol=1e-15)
+            decided[i] += one.u_mm is not None
+            if i == 1:
+                reasons.append(one.reason)
+        pos = np.where(np.isnan(d.target_m), pos, d.target_m)
+    assert min(decided) > 20
+    assert "no fresh angle sample" in " ".join(reasons)  # row 1 went stale in its gap
+
+
+def test_a_sample_is_decided_on_arrival_at_most_once_per_period() -> None:
+    """A 200 Hz sensor stepped on every sample with a 20 ms period: decisions come at
+    samples, 20 ms apart; a 20 Hz sensor's every sample is decided on as it arrives."""
+    for every_ms, want_gap_ms in ((5, 20), (50, 50)):
+        p = LevelingPolicy(paper_model(), PolicyConfig(warmup_s=0.1), period_s=0.02)
+        at_ms = []
+        for ms in range(every_ms, 3000, every_ms):
+            p.add_sample(ms * 1e-3, (2.0, -1.0))
+            if p.step(ms * 1e-3, (0.0, 0.0)).u_mm is not None:
+                at_ms.append(ms)
+        assert len(at_ms) > 40
+        assert set(np.diff(at_ms).tolist()) == {want_gap_ms}
+    # A sample within the period waits for the first step after it, even without a sample.
+    p = LevelingPolicy(paper_model(), PolicyConfig(warmup_s=0.1), period_s=0.02)
+    for ms in range(0, 200, 50):
+        p.add_sample(ms * 1e-3, (2.0, -1.0))
+        p.step(ms * 1e-3, (0.0, 0.0))
+    p.add_sample(0.16, (2.0, -1.0))  # 10 ms after the decision at 150 ms
+    assert p.step(0.16, (0.0, 0.0)).u_mm is None
+    assert p.step(0.165, (0.0, 0.0)).u_mm is None
+    assert p.step(0.17, (0.0, 0.0)).u_mm is not None
+    assert p.step(0.19, (0.0, 0.0)).u_mm is None  # used once
+    # Time going back (a simulation reset) does not block decisions.
+    for ms in (20, 70, 120):  # the filter starts again at 20 ms, warm at 120 ms
+        p.add_sample(ms * 1e-3, (2.0, -1.0))
+    assert p.step(0.12, (0.0, 0.0)).u_mm is not None

@@ -92,8 +92,8 @@ def test_the_recorded_model_reproduces_commands_outputs_and_states(
     same_model: ReplayResult,
 ) -> None:
     s = same_model.summary
-    assert (s.clock, s.sample_tie, s.joint_tie) == ("sim", "after", "before")
-    assert s.ticks == round(RUN_S * 50)
+    assert (s.clock, s.joint_tie) == ("sim", "before")
+    assert s.ticks >= round(RUN_S * 50)  # the timer's, and the samples' off its grid
     assert s.recorded_commands >= 50 and s.recorded_outputs >= 50
     assert s.replay_commands == s.recorded_commands == s.matched_commands
     assert s.replay_outputs == s.recorded_outputs == s.matched_outputs
@@ -110,15 +110,23 @@ def test_the_run_covers_hold_leveling_and_level(recorded_bag: Path) -> None:
     assert {e.value for e in events if e.kind == "diag"} == {"HOLD", "LEVELING", "LEVEL"}
 
 
-def test_wrong_tie_conventions_show_up_so_the_inferred_ones_matter(recorded_bag: Path) -> None:
+def test_a_wrong_joint_tie_shows_up_so_the_inferred_one_matters(recorded_bag: Path) -> None:
     model = load_inverse_model("", "t2fnn")
-    late_joints = replay_bag(recorded_bag, model, ReplayOptions(joint_tie="after")).summary
-    assert late_joints.timing_mismatches == 0
-    assert late_joints.max_command_diff_mm > 0.01  # one 10 ms step of unit travel
-    early_samples = replay_bag(recorded_bag, model, ReplayOptions(sample_tie="before")).summary
-    assert early_samples.timing_mismatches > 50  # outputs one tick early
-    wrong_rate = replay_bag(recorded_bag, model, ReplayOptions(rate_hz=40.0)).summary
-    assert wrong_rate.unmatched_recorded > 0 or wrong_rate.timing_mismatches > 0
+    s = replay_bag(recorded_bag, model, ReplayOptions(joint_tie="after")).summary
+    # Positions dated one step late: the first decisions wait, and every later one shifts.
+    assert s.matched_commands < s.recorded_commands / 2
+    assert s.state_agreement < 1.0
+
+
+def test_the_decisions_follow_the_samples_not_the_timer_rate(recorded_bag: Path) -> None:
+    """The node decides on each sample as it arrives; its timer only stops the units on
+    stale samples (none in this run) and paces the diagnostics. So a wrong rate_hz (40
+    instead of 50 Hz: a 25 ms rate limit, still below the 50 ms between samples) replays
+    every decision the same."""
+    model = load_inverse_model("", "t2fnn")
+    s = replay_bag(recorded_bag, model, ReplayOptions(rate_hz=40.0)).summary
+    assert s.matched_commands == s.recorded_commands >= 50
+    assert s.timing_mismatches == 0 and s.max_command_diff_mm <= EXACT_MM
 
 
 def test_the_t1fnn_replay_shows_its_differences(recorded_bag: Path) -> None:
