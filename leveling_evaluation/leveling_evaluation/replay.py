@@ -30,9 +30,10 @@ the node took it):
   sim mode a diagnostics stamp is the node's clock at its step, so it must be a tick's time.
   In wall mode the timer grid's phase comes from the controller's /diagnostics stamps away
   from samples (its clock at a timer tick); a timer tick's time is its diagnostics stamp,
-  else its first publication's log time, else its grid point, and a publication goes to
-  the later of its nearest grid point and the latest sample before it (approximate: a wall
-  timer fires late by a varying amount).
+  else its first publication's log time, else its grid point. An output goes to the
+  sample before it (decisions are samples' steps), a command to the sample of an output
+  logged with it, and any other publication to the later of the latest sample and the
+  timer tick before it (approximate: a wall timer fires late by a varying amount).
 * Ties. A joint state received at the same sim time as a tick may have been taken before
   or after the tick (executor order). Messages logged after the tick's own publications
   were certainly taken after it; for the rest a convention applies, and ``auto`` infers it
@@ -424,16 +425,21 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
         return _Timeline("wall", [], [], 0)
     samples = [i.t_ns for i in inputs if i.kind == "inclination"]
     sample_ticks = {t: _Tick(t) for t in samples}
-    near_ns = min(2_000_000, period_ns // 4)  # a sample's step publishes within this
 
-    def sample_step(when_ns: int) -> _Tick | None:
-        """The sample tick whose step published at when_ns, if one is that close before."""
+    def sample_before(when_ns: int) -> int | None:
+        """The latest sample within one period before when_ns: its step may have published."""
         i = bisect.bisect_right(samples, when_ns) - 1
-        return sample_ticks[samples[i]] if i >= 0 and when_ns - samples[i] < near_ns else None
+        return samples[i] if i >= 0 and when_ns - samples[i] < period_ns else None
 
-    # The controller's diagnostics stamps away from samples are its clock at timer ticks:
-    # they give the grid's phase.
-    marks = [e.stamp_ns for e in events if e.kind == "diag" and sample_step(e.stamp_ns) is None]
+    # A sample's step reports within a few ms of it; the other diagnostics stamps are the
+    # node's clock at timer ticks, and they give the grid's phase.
+    near_ns = period_ns // 4
+    marks = []
+    for e in events:
+        if e.kind == "diag":
+            s = sample_before(e.stamp_ns)
+            if s is None or e.stamp_ns - s >= near_ns:
+                marks.append(e.stamp_ns)
     phase_ns = _circular_median([m % period_ns for m in marks], period_ns) if marks else 0
     first, last = inputs[0].t_ns, max(e.log_ns for e in events)
     k0 = (first - phase_ns) // period_ns + 1
@@ -441,20 +447,39 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     for k in range(k0, (last - phase_ns) // period_ns + 1):
         t = k * period_ns + phase_ns
         ticks[t] = _Tick(t)
+    # Decisions come from samples' steps: an output goes to the sample before it, and so
+    # does a command logged within near_ns of that output (the node publishes the two
+    # together; the recorder may log them a little apart, in either order). Any other
+    # publication goes to the latest of the sample and the timer tick before it.
+    decided = sorted(
+        (e.log_ns, s)
+        for e in events
+        if e.kind == "output" and (s := sample_before(e.log_ns)) is not None
+    )
+    outputs_ns = [t for t, _ in decided]
     unmatched = 0
     stamps: dict[int, int] = {}
     for e in events:
-        if e.kind in ("command", "output", "diag"):
-            when = e.stamp_ns if e.kind == "diag" else e.log_ns
-            own = sample_step(when)
-            if own is not None:
-                unmatched += not _attach(own, e)
-                continue
-            # A wall timer fires a little after its grid point: the nearest one is its own.
-            grid_ns = round((when - phase_ns) / period_ns) * period_ns + phase_ns
-            unmatched += not _attach(ticks.get(grid_ns), e)
-            if e.kind == "diag":
-                stamps.setdefault(grid_ns, e.stamp_ns)
+        if e.kind not in ("command", "output", "diag"):
+            continue
+        when = e.stamp_ns if e.kind == "diag" else e.log_ns
+        grid_ns = round((when - phase_ns) / period_ns) * period_ns + phase_ns
+        s = sample_before(when)
+        if e.kind == "command":
+            i = bisect.bisect_left(outputs_ns, when - near_ns)
+            if i < len(decided) and abs(outputs_ns[i] - when) < near_ns:
+                s = decided[i][1]
+            elif s is not None and grid_ns <= when and grid_ns > s:
+                s = None  # the timer ticked after the sample: the tick's publication
+        elif e.kind == "diag" and s is not None and s < grid_ns <= when:
+            s = None
+        if s is not None:
+            unmatched += not _attach(sample_ticks[s], e)
+            continue
+        # A wall timer fires a little after its grid point: the nearest one is its own.
+        unmatched += not _attach(ticks.get(grid_ns), e)
+        if e.kind == "diag":
+            stamps.setdefault(grid_ns, e.stamp_ns)
     # The node read its clock at the tick: exactly the diagnostics stamp where there is one,
     # else just before its first publication; a tick that published nothing keeps its grid
     # point (the grid's phase is the mean of the stamps, so it includes the mean lateness).
@@ -559,46 +584,68 @@ def replay_events(
     joint_pos: tuple[float, ...] | None = None
     joint_s = -math.inf
     joint_arrived = False
-    records: list[StepRecord] = []
-    compared = agreeing = 0
+    steps: list[_Step] = []  # one per tick, the last step there deciding its state
     for inp, tick in _schedule(timeline, joint_tie):
         if inp is not None:
             if inp.kind == "inclination":
                 policy.add_sample(inp.t_ns * 1e-9, inp.value)
+                if steps and steps[-1].tick.t_ns == inp.t_ns:
+                    # Its tick went first (a joint state was taken after it), so the
+                    # sample's own step at the same time comes now, as in the node.
+                    tick = steps[-1].tick
             elif inp.value is not None:
                 joint_pos, joint_arrived = inp.value, True
-            continue
+            if tick is None:
+                continue
         assert tick is not None
         now = tick.t_ns * 1e-9
-        if joint_arrived:  # the node dates positions by its first tick after them
+        if joint_arrived:  # the node dates positions by its first step after them
             joint_s, joint_arrived = now, False
         fresh = now - joint_s <= opts.joint_timeout_s
         decision = policy.step(now, joint_pos if fresh else None)
-        if tick.state is not None:
-            compared += 1
-            agreeing += tick.state == str(decision.state)
-        out = _output_m(decision)
         target_m = keepalive.command(now, decision.target_m)
         if decision.state is State.DISABLED:
             keepalive.release()  # as the node does: it lets go of the rig
-        if target_m is None and out is None and tick.command is None and tick.output is None:
-            continue
-        records.append(
-            StepRecord(
-                now,
-                str(decision.state),
-                decision.reason,
-                target_m,
-                tick.command,
-                out,
-                tick.output,
-                tick.state,
-            )
-        )
+        if not steps or steps[-1].tick is not tick:
+            steps.append(_Step(tick, decision))
+        steps[-1].add(decision, target_m, _output_m(decision))
+    records = [r for r in map(_Step.record, steps) if r is not None]
+    compared = sum(s.tick.state is not None for s in steps)
+    agreeing = sum(s.tick.state == str(s.decision.state) for s in steps if s.tick.state)
     return ReplayResult(
         records,
         _summarise(records, len(timeline.ticks), compared, agreeing, timeline, joint_tie),
     )
+
+
+@dataclass
+class _Step:
+    """The replay's step or steps at one tick: the last decision, what they published."""
+
+    tick: _Tick
+    decision: Decision
+    target_m: np.ndarray | None = None
+    output_m: np.ndarray | None = None
+
+    def add(self, decision: Decision, target_m: np.ndarray | None, out: np.ndarray | None) -> None:
+        self.decision = decision
+        self.target_m = self.target_m if target_m is None else target_m
+        self.output_m = self.output_m if out is None else out
+
+    def record(self) -> StepRecord | None:
+        t = self.tick
+        if all(v is None for v in (self.target_m, self.output_m, t.command, t.output)):
+            return None
+        return StepRecord(
+            t.t_ns * 1e-9,
+            str(self.decision.state),
+            self.decision.reason,
+            self.target_m,
+            t.command,
+            self.output_m,
+            t.output,
+            t.state,
+        )
 
 
 def _check_gaps(events: Sequence[Event], max_gap_s: float) -> None:

@@ -110,12 +110,16 @@ def test_the_run_covers_hold_leveling_and_level(recorded_bag: Path) -> None:
     assert {e.value for e in events if e.kind == "diag"} == {"HOLD", "LEVELING", "LEVEL"}
 
 
-def test_a_wrong_joint_tie_shows_up_so_the_inferred_one_matters(recorded_bag: Path) -> None:
+def test_the_joint_tie_cannot_move_a_decision_made_on_its_sample(recorded_bag: Path) -> None:
+    """Here each sample is made from the rig's IMU message of a step, so the node takes it
+    after that step's joint state; its own step then uses that position whichever side of
+    the timer's tick at the same time the joint state went (the tie matters where a sample
+    comes first). Forced the other way, the replay still reproduces every decision."""
     model = load_inverse_model("", "t2fnn")
     s = replay_bag(recorded_bag, model, ReplayOptions(joint_tie="after")).summary
-    # Positions dated one step late: the first decisions wait, and every later one shifts.
-    assert s.matched_commands < s.recorded_commands / 2
-    assert s.state_agreement < 1.0
+    assert s.joint_tie == "after"
+    assert s.matched_commands == s.recorded_commands >= 50
+    assert s.timing_mismatches == 0 and s.max_command_diff_mm <= EXACT_MM
 
 
 def test_the_decisions_follow_the_samples_not_the_timer_rate(recorded_bag: Path) -> None:
