@@ -31,6 +31,7 @@ STEP_S = 0.01
 MOUNTED_IMU = "imu_mounted"
 FORWARD_COMMANDS = "forward_position_controller/commands"
 SPINS_PER_STEP = 10  # callbacks per step: about 4, plus 3 every sample and 4 every tick
+LATE_SPINS = 200  # then up to 0.2 s more for what a busy machine delivers late
 
 
 class ForwardCommandController:
@@ -124,7 +125,8 @@ class Loop(Nodes):
         self.enable_client = self.probe.create_client(
             SetBool, wire.resolve(wire.ENABLE, namespace or "/", wire.CONTROLLER_NODE)
         )
-        self._sensor_on = sensor
+        self._sensor_on = self._has_sensor = sensor
+        self._injected = 0
         incl = self.controller._angles.topic_name
         self.spin_until(lambda: self.rig.count_subscribers(self.rig._imu_pub.topic_name) >= 1)
         self.spin_until(lambda: self.controller.count_publishers(incl) >= 1)
@@ -159,9 +161,21 @@ class Loop(Nodes):
     def spin_until(self, done: Callable[[], bool], max_spins: int = 2000) -> None:
         super().spin_until(done, max_spins, timeout_sec=0.005)
 
-    def advance(self, seconds: float, each_step: Callable[[float], None] | None = None) -> None:
-        """Run the loop for ``seconds`` of simulated time."""
+    def advance(
+        self,
+        seconds: float,
+        each_step: Callable[[float], None] | None = None,
+        delivered: Callable[[], bool] | None = None,
+    ) -> None:
+        """Run the loop for ``seconds`` of simulated time.
+
+        Each step ends once its messages have reached the loop's nodes (and ``delivered``
+        holds, for a test's own subscribers): the controller decides on a sample when it
+        takes it, so a sample delivered a step late on a busy machine would be decided at
+        another sim time than in a quiet run.
+        """
         for _ in range(round(seconds / STEP_S)):
+            before = self._sent()
             self.rig.advance(STEP_S)
             # Ground truth straight from the rig (the topic is the rig's own tests' job).
             now = self.rig.sim_time_s
@@ -172,6 +186,37 @@ class Loop(Nodes):
             # The round trip: IMU -> sensor -> sample, /clock -> controller tick -> command.
             for _ in range(SPINS_PER_STEP):
                 self.executor.spin_once(timeout_sec=0.0)
+            for _ in range(LATE_SPINS):  # a message lost (best effort) must not hang the loop
+                if self._delivered(before) and (delivered is None or delivered()):
+                    break
+                self.executor.spin_once(timeout_sec=0.001)
+
+    def _sent(self) -> tuple[int, ...]:
+        """Counters of the loop's messages: IMU at the sensor, samples sent and taken,
+        commands sent and taken."""
+        ctl, rig = self.controller, self.rig
+        sensor = (self.sensor._received, self.sensor._published) if self._sensor_on else (0, 0)
+        return (
+            *sensor,
+            self._injected,
+            ctl._received["samples"],
+            ctl._published["commands"],
+            sum(rig._counts.values()),
+        )
+
+    def _delivered(self, before: tuple[int, ...]) -> bool:
+        """This step's messages have been taken: the rig's IMU by the sensor, the samples
+        (the sensor's, injected, or the IMU itself without a sensor) and the commands."""
+        imu, published, injected, taken, commanded, obeyed = (
+            now - then for now, then in zip(self._sent(), before, strict=True)
+        )
+        reads_imu = not self._has_sensor and self.controller._imu is not None
+        samples = 1 if reads_imu else published
+        if self._sensor_on and imu < 1:
+            return False
+        if taken < samples + injected:
+            return False
+        return self.forward is not None or obeyed >= commanded
 
     def sensor_enabled(self, on: bool) -> None:
         """Take the sensor node out of (or back into) the loop: a sensor that stops."""
@@ -191,6 +236,7 @@ class Loop(Nodes):
         msg = Vector3Stamped()
         msg.vector.x, msg.vector.y = (math.radians(v) for v in theta_deg)
         self._inject_pub.publish(msg)
+        self._injected += 1
 
     def enable(self, on: bool) -> str:
         return self.call(self.enable_client, SetBool.Request(data=on)).message

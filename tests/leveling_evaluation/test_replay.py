@@ -70,7 +70,18 @@ def recorded_bag(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
                     return len(recorder.recorded_topics) == len(TOPICS)
 
                 loop.spin_until(subscribed)
-                loop.advance(RUN_S)
+
+                def recorded() -> bool:  # every message of the step is in the bag
+                    counts, ctl = writer.counts, loop.controller._published
+                    return (
+                        counts.get("/clock", 0) >= loop.rig._steps
+                        and counts.get("/rig/joint_states", 0) >= loop.rig._steps
+                        and counts.get("/rig/inclination", 0) >= loop.sensor._published
+                        and counts.get("/rig/position_commands", 0) >= ctl["commands"]
+                        and counts.get("/leveling/output", 0) >= ctl["outputs"]
+                    )
+
+                loop.advance(RUN_S, delivered=recorded)
                 for _ in range(20):  # deliver the last step's messages to the recorder
                     loop.executor.spin_once(timeout_sec=0.0)
                 recorder.destroy()
