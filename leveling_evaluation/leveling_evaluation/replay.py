@@ -4,8 +4,8 @@ The bag's /rig/inclination and /rig/joint_states drive a fresh `LevelingPolicy` 
 `leveling_controller.node` drives it: every angle sample goes to ``add_sample`` at the time
 the node received it and is followed by a ``step`` at that time, ``step`` also runs on the
 node's timer grid, and joint states are kept with the time of the first step after them
-(stale ``joint_timeout_s`` later). Each step's (each tick's)
-outcome is compared with what the node published at that tick: /rig/position_commands,
+(stale ``joint_timeout_s`` later). Each tick's outcome (of its step or steps) is
+compared with what the node published at that tick: /rig/position_commands,
 /leveling/output and the state in its /diagnostics. Replaying a run with the model it was
 recorded with reproduces its commands to floating-point precision (docs/replay.md); a new
 model shows what it would have done on the same inputs::
@@ -26,8 +26,7 @@ the node took it):
   start (sim time starts at 0), the next one period later, skipping whole periods the clock
   jumped over; a sim-time tick reads the /clock value that made it due. A sample and a
   timer tick at the same sim time are one tick: the node's two steps there, in either
-  order, decide the same (the sample's step decides; the other finds nothing new). In
-  sim mode a diagnostics stamp is the node's clock at its step, so it must be a tick's time.
+  order, decide the same (the sample's step decides; the other finds nothing new).
   In wall mode the timer grid's phase comes from the controller's /diagnostics stamps away
   from samples (its clock at a timer tick); a timer tick's time is its diagnostics stamp,
   else its first publication's log time, else its grid point. An output goes to the

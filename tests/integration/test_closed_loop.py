@@ -57,8 +57,14 @@ def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> No
     t, true_deg = loop.series("true")
     tm, measured_deg = loop.series("measured")
     assert len(tm) == pytest.approx(20.0 * 20, abs=2)  # 20 Hz samples reached the probe
-    assert settling_time_s(t, true_deg) <= 20.0
-    assert settling_time_s(tm, measured_deg) <= 20.0
+    settle_true_s, settle_measured_s = (
+        settling_time_s(t, true_deg),
+        settling_time_s(tm, measured_deg),
+    )
+    print(
+        f"native engine: settled in {settle_true_s:.2f} s (true), {settle_measured_s:.2f} s (measured)"
+    )
+    assert settle_true_s <= 20.0 and settle_measured_s <= 20.0
     assert np.max(np.abs(true_deg[-1])) < 0.2
     assert states_seen(loop) == ["HOLD", "LEVELING", "LEVEL"]
     levels = {state: level for _, state, level, _ in loop.states}
