@@ -6,8 +6,24 @@ import math
 
 import numpy as np
 
-from leveling_controller.policy import STATES, LevelingPolicy, PolicyBatch, PolicyConfig
+from leveling_controller.policy import (
+    STATES,
+    BatchDecision,
+    Decision,
+    LevelingPolicy,
+    PolicyBatch,
+    PolicyConfig,
+)
 from t2fnn_core import paper_model
+
+
+def _assert_row_decides_as(d: BatchDecision, i: int, one: Decision) -> None:
+    """Row i of a batch's decision is the decision of the policy alone."""
+    assert STATES[d.state[i]] is one.state
+    if one.target_m is None:
+        assert np.all(np.isnan(d.target_m[i]))
+    else:
+        np.testing.assert_allclose(d.target_m[i], one.target_m, rtol=0, atol=1e-15)
 
 
 def test_rows_decide_as_the_same_policies_alone() -> None:
@@ -40,11 +56,7 @@ def test_rows_decide_as_the_same_policies_alone() -> None:
         d = batch.step(t, pos, np.ones(4, dtype=bool))
         for i, p in enumerate(alone):
             one = p.step(t, pos[i])
-            assert STATES[d.state[i]] is one.state
-            if one.target_m is None:
-                assert np.all(np.isnan(d.target_m[i]))
-            else:
-                np.testing.assert_allclose(d.target_m[i], one.target_m, rtol=0, atol=1e-15)
+            _assert_row_decides_as(d, i, one)
             states.add(one.state)
         pos = np.where(np.isnan(d.target_m), pos, d.target_m)
     assert {str(s) for s in states} >= {"HOLD", "LEVELING", "FAULT"}
@@ -80,11 +92,7 @@ def test_rows_stepped_on_their_own_samples_decide_as_alone() -> None:
                 assert np.all(np.isnan(d.target_m[i])) and not d.reason_set[i]
                 continue
             one = p.step(t, pos[i])
-            assert STATES[d.state[i]] is one.state
-            if one.target_m is None:
-                assert np.all(np.isnan(d.target_m[i]))
-            else:
-                np.testing.assert_allclose(d.target_m[i], one.target_m, rtol=0, atol=1e-15)
+            _assert_row_decides_as(d, i, one)
             decided[i] += one.u_mm is not None
             if i == 1:
                 reasons.append(one.reason)
