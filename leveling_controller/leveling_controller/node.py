@@ -9,7 +9,7 @@ interval, m, labelled in ``layout.dim``) and /diagnostics; offers ``~/enable``
 namespace they resolve to /rig/..., /leveling/output and /leveling_controller/enable.
 All behaviour is in ``leveling_controller.policy``: this module converts units (rad -> deg
 in, mm -> m out) and messages, once, and steps the policy on every angle sample (it
-decides on a sample at once, at most once per period) and on a timer at ``rate_hz``.
+decides on a sample at once, one per period on average) and on a timer at ``rate_hz``.
 
 With ``use_sim_time`` the timer and the sample clock follow /clock. A missing or invalid
 model file, or one whose gains are implausible for the rig, ends the process at start-up
@@ -115,8 +115,8 @@ class ControllerNodeConfig:
     rate_hz: float = field(
         default=50.0,
         metadata=ros.param(
-            "control rate, Hz: an angle sample is decided on as it arrives, at most once "
-            "per period; the timer at this rate handles stale samples and stops",
+            "control rate, Hz: an angle sample is decided on as it arrives, one per "
+            "period on average; the timer at this rate handles stale samples and stops",
             (1.0, 1000.0),
             read_only=True,
         ),

@@ -241,10 +241,14 @@ class PolicyBatch:
     Row i runs ``models[model_index[i]]`` with ``configs[i]``; rows never depend on one
     another. The logic is :class:`LevelingPolicy`'s (which is this class with N = 1).
 
-    A row decides on a new sample at the first step that finds it, but at most once per
-    ``period_s`` (a sensor faster than the control rate is averaged, not followed), so the
-    caller steps on every sample's arrival for the least latency and on a timer at that
-    period for the rest (stale samples, stops).
+    A row decides on a new sample in the step right after it, so the caller steps on every
+    sample's arrival for the least latency, and on a timer at ``period_s`` for the rest
+    (stale samples, stops); a step without a new sample decides nothing, so a timer step
+    and a sample's step at the same time decide the same in either order. Decisions come
+    one per ``period_s`` on average and at least half a period apart (each moves the next
+    allowed time on by a period, and to at least half a period after it), so a sensor at
+    about the control rate is followed through its jitter and a faster one is averaged,
+    not followed.
     """
 
     # One (N,) array per PolicyConfig field, set by reconfigure.
@@ -288,7 +292,8 @@ class PolicyBatch:
         self._new_sample = np.zeros(n, dtype=bool)
         self._stop_pending = np.zeros(n, dtype=bool)  # send the current position once
         self._reason_set = np.zeros(n, dtype=bool)
-        self._decided_s = np.full(n, -math.inf)  # the last decision, for period_s
+        self._allowed_s = np.full(n, -math.inf)  # the rate limit: the next decision from then
+        self._decided_s = np.full(n, -math.inf)  # the last decision (time going back)
         self._all = np.ones(n, dtype=bool)
         self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
 
@@ -370,21 +375,23 @@ class PolicyBatch:
         if (live & ~rest).any():  # some row holds; the order of the reasons matters
             stale = live & (age_s > self._sample_timeout_s)
             self._average.clear(stale)
-            for rows, why in (
+            for held, why in (
                 (live & np.isnan(age_s), Reason.WAITING),
                 (stale, Reason.STALE),
                 (timely & ~pos_ok, Reason.NO_POSITIONS),
                 (placed & ~rest, Reason.FILLING),
             ):
-                self._hold(rows, why)
-        new = rest & self._new_sample
-        elapsed_s = t_s - self._decided_s  # < 0: time went back (a simulation reset)
-        fresh = new & ((elapsed_s >= self.period_s - 1e-9) | (elapsed_s < 0.0))
-        # A sample within period_s of the last decision waits; any other is used or dropped.
-        self._new_sample &= ~stepped | (new & ~fresh)
+                self._hold(held, why)
+        # Time going back (a simulation reset) lifts the limit.
+        due = (t_s >= self._allowed_s - 1e-9) | (t_s < self._decided_s)
+        fresh = rest & self._new_sample & due
+        self._new_sample &= ~stepped  # used now or never: a later sample brings a newer mean
         if not fresh.any():  # nothing to decide: at most a pending stop
             none = np.zeros(n, dtype=bool)
             return self._finish(stepped, unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
+        ahead = np.where(t_s < self._decided_s, -math.inf, self._allowed_s) + self.period_s
+        allowed = np.maximum(ahead, t_s + 0.5 * self.period_s)
+        self._allowed_s = np.where(fresh, allowed, self._allowed_s)
         self._decided_s = np.where(fresh, t_s, self._decided_s)
         target = np.full((n, 2), math.nan)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
@@ -487,8 +494,8 @@ class LevelingPolicy:
     """Inverse-model levelling with HOLD / LEVELING / LEVEL / FAULT / DISABLED states.
 
     Feed every angle sample to :meth:`add_sample` and call :meth:`step` after it, and on a
-    timer at the control period ``period_s``: a new sample is decided on at once, but at
-    most once per period (see :class:`PolicyBatch`). Both take the caller's clock; nothing
+    timer at the control period ``period_s``: a new sample is decided on at once, at most
+    one per period on average (see :class:`PolicyBatch`). Both take the caller's clock; nothing
     here reads a clock. The logic is one row of a :class:`PolicyBatch`; this class adds the
     checks of single inputs and the words.
     """

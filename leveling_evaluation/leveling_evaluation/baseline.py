@@ -13,7 +13,8 @@ are rejected, outside +-6 deg it stops the units and latches.
 
 N controllers step at once as arrays (rows never depend on one another), as the
 fuzzy policies do, so the batched engine (episodes.simulate) runs the baseline too; like
-them, a row decides on a new sample at once, at most once per ``period_s``.
+them, a row decides on a new sample in the step after it, one per ``period_s`` on average
+and at least half a period apart (`PolicyBatch`'s rate limit).
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ class CrossedPI:
         self._last_s = np.full(n, math.nan)  # NaN: the integrator is not started yet
         self._state = np.full(n, _RUNNING)
         self._fresh = np.zeros(n, dtype=bool)
+        self._allowed_s = np.full(n, -math.inf)
         self._decided_s = np.full(n, -math.inf)
 
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
@@ -83,13 +85,17 @@ class CrossedPI:
         (default all)."""
         cfg = self.config
         target = np.full(unit_pos_m.shape, math.nan)
-        due = t_s - self._decided_s >= self.period_s - 1e-9
+        back = t_s < self._decided_s  # time went back (a simulation reset)
+        due = (t_s >= self._allowed_s - 1e-9) | back
         go = (self._state != _FAULT) & self._fresh & self._average.warm(t_s) & due
         if rows is not None:
             go &= rows
         if not go.any():
             return PIDecision(target)
         self._fresh &= ~go
+        ahead = np.where(back, -math.inf, self._allowed_s) + self.period_s
+        allowed = np.maximum(ahead, t_s + 0.5 * self.period_s)
+        self._allowed_s = np.where(go, allowed, self._allowed_s)
         self._decided_s[go] = t_s
         pos_mm = unit_pos_m * 1e3
         theta = self._average.mean()

@@ -3,7 +3,7 @@
 The same pure pieces the nodes wrap, at their rates on one simulated clock: the rig is
 stepped by ``physics_dt_s`` (the rig node's step), the inclinometer sees every step's
 specific force (the /rig/imu stream) and emits at its own rate, the controller steps on
-every sample as it arrives (deciding on it at once, at most once per control period) and
+every sample as it arrives (deciding on it at once, one per control period on average) and
 on its timer at ``control_rate_hz``, as the node does. A command acts from the next
 physics step on, as a message would. The objects are the N = 1 rows of the batched classes
 (`episodes.simulate` runs many episodes through the batched ones with this same loop), so

@@ -81,6 +81,10 @@ __all__ = [
 ClockMode = Literal["auto", "sim", "wall"]
 Tie = Literal["auto", "before", "after"]
 _NS = 1_000_000_000
+# Wall mode: a sample's step publishes within _LATE_NS of the recorder's log of the sample
+# (p99 latency 4-6 ms, docs/controller.md), its report within _NEAR_NS of it.
+_LATE_NS = 10_000_000
+_NEAR_NS = 5_000_000
 
 
 class ReplayError(BagError):
@@ -426,19 +430,23 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
     sample_ticks = {t: _Tick(t) for t in samples}
 
     def sample_before(when_ns: int) -> int | None:
-        """The latest sample within one period before when_ns: its step may have published."""
+        """The latest sample shortly before when_ns: its step may have published then."""
         i = bisect.bisect_right(samples, when_ns) - 1
-        return samples[i] if i >= 0 and when_ns - samples[i] < period_ns else None
+        window_ns = max(period_ns, _LATE_NS)
+        return samples[i] if i >= 0 and when_ns - samples[i] < window_ns else None
 
-    # A sample's step reports within a few ms of it; the other diagnostics stamps are the
-    # node's clock at timer ticks, and they give the grid's phase.
-    near_ns = period_ns // 4
+    def nearest_sample(when_ns: int) -> int | None:
+        """The sample within near_ns of when_ns, either side: the step that reported."""
+        i = bisect.bisect_left(samples, when_ns - near_ns)
+        return samples[i] if i < len(samples) and abs(samples[i] - when_ns) < near_ns else None
+
+    # A sample's step reports within a few ms of it (either side of the recorder's log time);
+    # the other diagnostics stamps are the node's clock at timer ticks: the grid's phase.
+    near_ns = min(_NEAR_NS, period_ns // 2)
     marks = []
     for e in events:
-        if e.kind == "diag":
-            s = sample_before(e.stamp_ns)
-            if s is None or e.stamp_ns - s >= near_ns:
-                marks.append(e.stamp_ns)
+        if e.kind == "diag" and nearest_sample(e.stamp_ns) is None:
+            marks.append(e.stamp_ns)
     phase_ns = _circular_median([m % period_ns for m in marks], period_ns) if marks else 0
     first, last = inputs[0].t_ns, max(e.log_ns for e in events)
     k0 = (first - phase_ns) // period_ns + 1
@@ -470,8 +478,8 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
                 s = decided[i][1]
             elif s is not None and grid_ns <= when and grid_ns > s:
                 s = None  # the timer ticked after the sample: the tick's publication
-        elif e.kind == "diag" and s is not None and s < grid_ns <= when:
-            s = None
+        elif e.kind == "diag":
+            s = nearest_sample(when)
         if s is not None:
             unmatched += not _attach(sample_ticks[s], e)
             continue
@@ -505,7 +513,7 @@ def _attach(tick: _Tick | None, e: Event) -> bool:
     if tick is None:
         return False
     if e.kind == "diag":
-        tick.state = tick.state or e.value
+        tick.state = e.value  # the last report: of the tick's last step, as compared
         return True
     slot = "command" if e.kind == "command" else "output"
     if getattr(tick, slot) is not None:

@@ -9,7 +9,7 @@ several times faster than real time and every run sees the same message order.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -127,6 +127,7 @@ class Loop(Nodes):
         )
         self._sensor_on = self._has_sensor = sensor
         self._injected = 0
+        self._releases = 0
         incl = self.controller._angles.topic_name
         self.spin_until(lambda: self.rig.count_subscribers(self.rig._imu_pub.topic_name) >= 1)
         self.spin_until(lambda: self.controller.count_publishers(incl) >= 1)
@@ -149,6 +150,7 @@ class Loop(Nodes):
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         self.commands.append(list(msg.data))
+        self._releases += not msg.data  # the rig does not count a release
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for s in msg.status:
@@ -165,17 +167,18 @@ class Loop(Nodes):
         self,
         seconds: float,
         each_step: Callable[[float], None] | None = None,
-        delivered: Callable[[], bool] | None = None,
+        delivered: Callable[[], Sequence[tuple[int, int]]] | None = None,
     ) -> None:
         """Run the loop for ``seconds`` of simulated time.
 
-        Each step ends once its messages have reached the loop's nodes (and ``delivered``
-        holds, for a test's own subscribers): the controller decides on a sample when it
-        takes it, so a sample delivered a step late on a busy machine would be decided at
-        another sim time than in a quiet run.
+        Each step ends once its messages have reached the loop's nodes, and a test's own
+        receivers (``delivered``: (sent, taken) counters; each taken grows by its sent):
+        the controller decides on a sample when it takes it, so a sample delivered a step
+        late on a busy machine would be decided at another sim time than in a quiet run.
         """
+        extra = delivered or (lambda: ())
         for _ in range(round(seconds / STEP_S)):
-            before = self._sent()
+            before, before_extra = self._sent(), extra()
             self.rig.advance(STEP_S)
             # Ground truth straight from the rig (the topic is the rig's own tests' job).
             now = self.rig.sim_time_s
@@ -187,7 +190,10 @@ class Loop(Nodes):
             for _ in range(SPINS_PER_STEP):
                 self.executor.spin_once(timeout_sec=0.0)
             for _ in range(LATE_SPINS):  # a message lost (best effort) must not hang the loop
-                if self._delivered(before) and (delivered is None or delivered()):
+                if self._delivered(before) and all(
+                    taken - taken0 >= sent - sent0
+                    for (sent, taken), (sent0, taken0) in zip(extra(), before_extra, strict=True)
+                ):
                     break
                 self.executor.spin_once(timeout_sec=0.001)
 
@@ -201,7 +207,7 @@ class Loop(Nodes):
             self._injected,
             ctl._received["samples"],
             ctl._published["commands"],
-            sum(rig._counts.values()),
+            sum(rig._counts.values()) + self._releases,
         )
 
     def _delivered(self, before: tuple[int, ...]) -> bool:

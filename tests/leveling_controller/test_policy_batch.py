@@ -101,28 +101,43 @@ def test_rows_stepped_on_their_own_samples_decide_as_alone() -> None:
     assert "no fresh angle sample" in " ".join(reasons)  # row 1 went stale in its gap
 
 
-def test_a_sample_is_decided_on_arrival_at_most_once_per_period() -> None:
-    """A 200 Hz sensor stepped on every sample with a 20 ms period: decisions come at
-    samples, 20 ms apart; a 20 Hz sensor's every sample is decided on as it arrives."""
-    for every_ms, want_gap_ms in ((5, 20), (50, 50)):
-        p = LevelingPolicy(paper_model(), PolicyConfig(warmup_s=0.1), period_s=0.02)
-        at_ms = []
-        for ms in range(every_ms, 3000, every_ms):
-            p.add_sample(ms * 1e-3, (2.0, -1.0))
-            if p.step(ms * 1e-3, (0.0, 0.0)).u_mm is not None:
-                at_ms.append(ms)
-        assert len(at_ms) > 40
-        assert set(np.diff(at_ms).tolist()) == {want_gap_ms}
-    # A sample within the period waits for the first step after it, even without a sample.
+def _decisions_ms(sample_ms: list[float], period_s: float = 0.02) -> list[float]:
+    """When a policy stepped on every sample (as the node is) decides, ms."""
+    p = LevelingPolicy(paper_model(), PolicyConfig(warmup_s=0.1), period_s=period_s)
+    at_ms = []
+    for ms in sample_ms:
+        p.add_sample(ms * 1e-3, (2.0, -1.0))
+        if p.step(ms * 1e-3, (0.0, 0.0)).u_mm is not None:
+            at_ms.append(ms)
+    return at_ms
+
+
+def test_decisions_follow_the_samples_at_most_one_per_period_on_average() -> None:
+    """Stepped on every sample with a 20 ms period: a 20 Hz sensor is decided on at every
+    sample; a 200 Hz one every 20 ms (the first two 10 ms apart, never closer than half a
+    period); a 50 Hz one with +-4 ms of jitter at every sample, not on the timer's beat."""
+    slow = _decisions_ms(list(range(50, 3000, 50)))
+    assert len(slow) > 50 and set(np.diff(slow).tolist()) == {50}
+    fast = _decisions_ms(list(range(5, 3000, 5)))
+    gaps = np.diff(fast)
+    assert gaps.min() >= 10 and set(gaps[1:].tolist()) == {20}
+    assert len(fast) <= (fast[-1] - fast[0]) / 20 + 2  # one per period on average
+    rng = np.random.default_rng(3)
+    jittered = [20.0 * k + rng.uniform(-4.0, 4.0) for k in range(1, 150)]
+    warm = [ms for ms in jittered if ms - jittered[0] >= 100.0 - 1e-6]
+    assert _decisions_ms(jittered) == warm  # every sample once the filter is warm
+
+
+def test_a_step_without_a_new_sample_decides_nothing_and_time_back_lifts_the_limit() -> None:
     p = LevelingPolicy(paper_model(), PolicyConfig(warmup_s=0.1), period_s=0.02)
     for ms in range(0, 200, 50):
         p.add_sample(ms * 1e-3, (2.0, -1.0))
         p.step(ms * 1e-3, (0.0, 0.0))
-    p.add_sample(0.16, (2.0, -1.0))  # 10 ms after the decision at 150 ms
-    assert p.step(0.16, (0.0, 0.0)).u_mm is None
-    assert p.step(0.165, (0.0, 0.0)).u_mm is None
-    assert p.step(0.17, (0.0, 0.0)).u_mm is not None
-    assert p.step(0.19, (0.0, 0.0)).u_mm is None  # used once
+    p.add_sample(0.155, (2.0, -1.0))  # 5 ms after the decision at 150 ms: averaged only
+    assert p.step(0.155, (0.0, 0.0)).u_mm is None
+    assert p.step(0.17, (0.0, 0.0)).u_mm is None  # the timer's step: nothing new
+    p.add_sample(0.175, (2.0, -1.0))
+    assert p.step(0.175, (0.0, 0.0)).u_mm is not None
     # Time going back (a simulation reset) does not block decisions.
     for ms in (20, 70, 120):  # the filter starts again at 20 ms, warm at 120 ms
         p.add_sample(ms * 1e-3, (2.0, -1.0))

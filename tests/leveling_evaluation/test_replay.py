@@ -71,15 +71,16 @@ def recorded_bag(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 
                 loop.spin_until(subscribed)
 
-                def recorded() -> bool:  # every message of the step is in the bag
+                def recorded() -> list[tuple[int, int]]:  # (sent, in the bag) per topic
                     counts, ctl = writer.counts, loop.controller._published
-                    return (
-                        counts.get("/clock", 0) >= loop.rig._steps
-                        and counts.get("/rig/joint_states", 0) >= loop.rig._steps
-                        and counts.get("/rig/inclination", 0) >= loop.sensor._published
-                        and counts.get("/rig/position_commands", 0) >= ctl["commands"]
-                        and counts.get("/leveling/output", 0) >= ctl["outputs"]
-                    )
+                    sent = {
+                        "/clock": loop.rig._steps,
+                        "/rig/joint_states": loop.rig._steps,
+                        "/rig/inclination": loop.sensor._published,
+                        "/rig/position_commands": ctl["commands"],
+                        "/leveling/output": ctl["outputs"],
+                    }
+                    return [(n, counts.get(topic, 0)) for topic, n in sent.items()]
 
                 loop.advance(RUN_S, delivered=recorded)
                 for _ in range(20):  # deliver the last step's messages to the recorder
