@@ -21,6 +21,7 @@ a mistake or an attack, and the controller cannot tell which samples are true.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, cast
 
@@ -437,10 +438,7 @@ class LevelingControllerNode(LifecycleNode):
     def _on_inclination(self, msg: Vector3Stamped) -> None:
         self._received["samples"] += 1
         if self.policy is not None:  # inactive: received, not used
-            theta_deg = (math.degrees(msg.vector.x), math.degrees(msg.vector.y))
-            now = self._now_s()
-            self.policy.add_sample(now, theta_deg)
-            self._tick(now)  # decide now, not at the next tick (the policy's rate limit)
+            self._use_sample((math.degrees(msg.vector.x), math.degrees(msg.vector.y)))
 
     def _on_imu(self, msg: Imu) -> None:
         self._received["samples"] += 1
@@ -449,9 +447,14 @@ class LevelingControllerNode(LifecycleNode):
         a = msg.linear_acceleration
         theta_deg = self._imu.angles_deg((a.x, a.y, a.z))
         # A non-finite reading goes to the policy as NaN: rejected and counted there.
+        self._use_sample((math.nan, math.nan) if theta_deg is None else theta_deg)
+
+    def _use_sample(self, theta_deg: Sequence[float] | np.ndarray) -> None:
+        """Give the active policy a sample and decide on it now, not at the next tick."""
+        assert self.policy is not None
         now = self._now_s()
-        self.policy.add_sample(now, (math.nan, math.nan) if theta_deg is None else theta_deg)
-        self._tick(now)  # decide now, not at the next tick (the policy's rate limit)
+        self.policy.add_sample(now, theta_deg)
+        self._tick(now)
 
     def _on_joints(self, msg: JointState) -> None:
         self._received["joint_states"] += 1

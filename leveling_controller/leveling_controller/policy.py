@@ -40,6 +40,7 @@ __all__ = [
     "NETWORKS",
     "BatchDecision",
     "Decision",
+    "DecisionLimit",
     "InverseModel",
     "Keepalive",
     "LevelingPolicy",
@@ -191,6 +192,31 @@ class MovingAverage:
         return mean_deg
 
 
+class DecisionLimit:
+    """When each of N rows may decide: one decision per ``period_s`` on average and at
+    least half a period apart. Each decision moves the row's next allowed time on by a
+    period, and to at least half a period after it, so a sensor at about the control rate
+    is followed through its jitter and a faster one is averaged, not followed. Time going
+    back (a simulation reset) lifts the limit."""
+
+    def __init__(self, n: int, period_s: float) -> None:
+        self.period_s = period_s
+        self._allowed_s = np.full(n, -math.inf)  # a row's next decision from then on
+        self._decided_s = np.full(n, -math.inf)  # its last decision
+
+    def due(self, t_s: float) -> np.ndarray:
+        """Rows (N,) that may decide at t_s."""
+        due: np.ndarray = (t_s >= self._allowed_s - 1e-9) | (t_s < self._decided_s)
+        return due
+
+    def decided(self, t_s: float, rows: np.ndarray) -> None:
+        """The rows of the mask ``rows`` decided at t_s."""
+        since = np.where(t_s < self._decided_s, -math.inf, self._allowed_s) + self.period_s
+        allowed = np.maximum(since, t_s + 0.5 * self.period_s)
+        self._allowed_s = np.where(rows, allowed, self._allowed_s)
+        self._decided_s = np.where(rows, t_s, self._decided_s)
+
+
 class Reason(IntEnum):
     """Why a policy row is in its state; `LevelingPolicy` words it for people."""
 
@@ -244,11 +270,8 @@ class PolicyBatch:
     A row decides on a new sample in the step right after it, so the caller steps on every
     sample's arrival for the least latency, and on a timer at ``period_s`` for the rest
     (stale samples, stops); a step without a new sample decides nothing, so a timer step
-    and a sample's step at the same time decide the same in either order. Decisions come
-    one per ``period_s`` on average and at least half a period apart (each moves the next
-    allowed time on by a period, and to at least half a period after it), so a sensor at
-    about the control rate is followed through its jitter and a faster one is averaged,
-    not followed.
+    and a sample's step at the same time decide the same in either order. Decisions are
+    rate-limited by a :class:`DecisionLimit` of ``period_s``.
     """
 
     # One (N,) array per PolicyConfig field, set by reconfigure.
@@ -271,7 +294,6 @@ class PolicyBatch:
         period_s: float = 0.0,
     ) -> None:
         n = len(configs)
-        self.period_s = period_s
         self.models = list(models)
         self.model_index = (
             np.zeros(n, dtype=int) if model_index is None else np.asarray(model_index)
@@ -292,8 +314,7 @@ class PolicyBatch:
         self._new_sample = np.zeros(n, dtype=bool)
         self._stop_pending = np.zeros(n, dtype=bool)  # send the current position once
         self._reason_set = np.zeros(n, dtype=bool)
-        self._allowed_s = np.full(n, -math.inf)  # the rate limit: the next decision from then
-        self._decided_s = np.full(n, -math.inf)  # the last decision (time going back)
+        self._limit = DecisionLimit(n, period_s)
         self._all = np.ones(n, dtype=bool)
         self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
 
@@ -382,17 +403,12 @@ class PolicyBatch:
                 (placed & ~rest, Reason.FILLING),
             ):
                 self._hold(held, why)
-        # Time going back (a simulation reset) lifts the limit.
-        due = (t_s >= self._allowed_s - 1e-9) | (t_s < self._decided_s)
-        fresh = rest & self._new_sample & due
+        fresh = rest & self._new_sample & self._limit.due(t_s)
         self._new_sample &= ~stepped  # used now or never: a later sample brings a newer mean
         if not fresh.any():  # nothing to decide: at most a pending stop
             none = np.zeros(n, dtype=bool)
             return self._finish(stepped, unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
-        ahead = np.where(t_s < self._decided_s, -math.inf, self._allowed_s) + self.period_s
-        allowed = np.maximum(ahead, t_s + 0.5 * self.period_s)
-        self._allowed_s = np.where(fresh, allowed, self._allowed_s)
-        self._decided_s = np.where(fresh, t_s, self._decided_s)
+        self._limit.decided(t_s, fresh)
         target = np.full((n, 2), math.nan)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
         worst = np.max(np.abs(np.where(fresh[:, None], theta, 0.0)), axis=1)

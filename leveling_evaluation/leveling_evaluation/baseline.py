@@ -14,7 +14,7 @@ are rejected, outside +-6 deg it stops the units and latches.
 N controllers step at once as arrays (rows never depend on one another), as the
 fuzzy policies do, so the batched engine (episodes.simulate) runs the baseline too; like
 them, a row decides on a new sample in the step after it, one per ``period_s`` on average
-and at least half a period apart (`PolicyBatch`'s rate limit).
+and at least half a period apart (the policy's `DecisionLimit`).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leveling_controller.policy import MovingAverage
+from leveling_controller.policy import DecisionLimit, MovingAverage
 
 __all__ = ["CrossedPI", "PIConfig", "PIDecision"]
 
@@ -55,15 +55,13 @@ class CrossedPI:
 
     def __init__(self, n: int, config: PIConfig | None = None, period_s: float = 0.0) -> None:
         self.config = cfg = config or PIConfig()
-        self.period_s = period_s
         window = np.full(n, cfg.filter_window_s)
         self._average = MovingAverage(window, window)
         self._integral_mm = np.zeros((n, 2))
         self._last_s = np.full(n, math.nan)  # NaN: the integrator is not started yet
         self._state = np.full(n, _RUNNING)
         self._fresh = np.zeros(n, dtype=bool)
-        self._allowed_s = np.full(n, -math.inf)
-        self._decided_s = np.full(n, -math.inf)
+        self._limit = DecisionLimit(n, period_s)
 
     def add_samples(self, t_s: float, theta_deg: np.ndarray, present: np.ndarray) -> np.ndarray:
         """Take [theta_x, theta_y] (N, 2) in deg where ``present``; returns used (N,)."""
@@ -85,18 +83,14 @@ class CrossedPI:
         (default all)."""
         cfg = self.config
         target = np.full(unit_pos_m.shape, math.nan)
-        back = t_s < self._decided_s  # time went back (a simulation reset)
-        due = (t_s >= self._allowed_s - 1e-9) | back
+        due = self._limit.due(t_s)
         go = (self._state != _FAULT) & self._fresh & self._average.warm(t_s) & due
         if rows is not None:
             go &= rows
         if not go.any():
             return PIDecision(target)
         self._fresh &= ~go
-        ahead = np.where(back, -math.inf, self._allowed_s) + self.period_s
-        allowed = np.maximum(ahead, t_s + 0.5 * self.period_s)
-        self._allowed_s = np.where(go, allowed, self._allowed_s)
-        self._decided_s[go] = t_s
+        self._limit.decided(t_s, go)
         pos_mm = unit_pos_m * 1e3
         theta = self._average.mean()
         worst = np.max(np.abs(np.where(go[:, None], theta, 0.0)), axis=1)

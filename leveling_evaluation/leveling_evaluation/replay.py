@@ -428,12 +428,12 @@ def _wall_timeline(events: Sequence[Event], period_ns: int) -> _Timeline:
         return _Timeline("wall", [], [], 0)
     samples = [i.t_ns for i in inputs if i.kind == "inclination"]
     sample_ticks = {t: _Tick(t) for t in samples}
+    late_ns = max(period_ns, _LATE_NS)
 
     def sample_before(when_ns: int) -> int | None:
         """The latest sample shortly before when_ns: its step may have published then."""
         i = bisect.bisect_right(samples, when_ns) - 1
-        window_ns = max(period_ns, _LATE_NS)
-        return samples[i] if i >= 0 and when_ns - samples[i] < window_ns else None
+        return samples[i] if i >= 0 and when_ns - samples[i] < late_ns else None
 
     def nearest_sample(when_ns: int) -> int | None:
         """The sample within near_ns of when_ns, either side: the step that reported."""
@@ -618,7 +618,7 @@ def replay_events(
         steps[-1].add(decision, target_m, _output_m(decision))
     records = [r for r in map(_Step.record, steps) if r is not None]
     compared = sum(s.tick.state is not None for s in steps)
-    agreeing = sum(s.tick.state == str(s.decision.state) for s in steps if s.tick.state)
+    agreeing = sum(s.tick.state == str(s.decision.state) for s in steps)
     return ReplayResult(
         records,
         _summarise(records, len(timeline.ticks), compared, agreeing, timeline, joint_tie),

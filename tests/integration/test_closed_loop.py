@@ -52,18 +52,20 @@ def states_seen(loop: Loop, after_s: float = -1.0) -> list[str]:
     return seq
 
 
+def settling_times_s(loop: Loop, engine: str) -> tuple[float, float]:
+    """Settling of the true and of the measured tilt, printed (docs/rig.md quotes them)."""
+    (t, true_deg), (tm, measured_deg) = loop.series("true"), loop.series("measured")
+    true_s, measured_s = settling_time_s(t, true_deg), settling_time_s(tm, measured_deg)
+    print(f"{engine} engine: settled in {true_s:.2f} s (true), {measured_s:.2f} s (measured)")
+    return true_s, measured_s
+
+
 def test_levels_from_5_8_2_7_deg_within_20_s_true_and_measured(loop: Loop) -> None:
     loop.advance(20.0)
-    t, true_deg = loop.series("true")
-    tm, measured_deg = loop.series("measured")
+    _, true_deg = loop.series("true")
+    tm, _ = loop.series("measured")
     assert len(tm) == pytest.approx(20.0 * 20, abs=2)  # 20 Hz samples reached the probe
-    settle_true_s, settle_measured_s = (
-        settling_time_s(t, true_deg),
-        settling_time_s(tm, measured_deg),
-    )
-    print(
-        f"native engine: settled in {settle_true_s:.2f} s (true), {settle_measured_s:.2f} s (measured)"
-    )
+    settle_true_s, settle_measured_s = settling_times_s(loop, "native")
     assert settle_true_s <= 20.0 and settle_measured_s <= 20.0
     assert np.max(np.abs(true_deg[-1])) < 0.2
     assert states_seen(loop) == ["HOLD", "LEVELING", "LEVEL"]
@@ -84,15 +86,8 @@ def test_levels_on_the_mujoco_engine_through_the_same_nodes(ros_context: Any) ->
     try:
         assert loop.rig.rig.engine == "mujoco"
         loop.advance(20.0)
-        t, true_deg = loop.series("true")
-        tm, measured_deg = loop.series("measured")
-        settle_true_s, settle_measured_s = (
-            settling_time_s(t, true_deg),
-            settling_time_s(tm, measured_deg),
-        )
-        print(
-            f"MuJoCo engine: settled in {settle_true_s:.2f} s (true), {settle_measured_s:.2f} s (measured)"
-        )
+        _, true_deg = loop.series("true")
+        settle_true_s, settle_measured_s = settling_times_s(loop, "MuJoCo")
         assert settle_true_s <= 20.0 and settle_measured_s <= 20.0
         assert np.max(np.abs(true_deg[-1])) < 0.2
         assert states_seen(loop) == ["HOLD", "LEVELING", "LEVEL"]
