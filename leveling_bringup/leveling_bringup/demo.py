@@ -559,8 +559,14 @@ def cross_talk(node: Any, rigs: list[Rig]) -> list[str]:
 
 
 def _connected(series: Series) -> bool:
+    """The controller hears its sensor and rig, and the observer hears the rig's clock.
+
+    Without the last, t = 0 of the run would be taken as sim time 0 however long the rig
+    had run before the controller connected (a slow start on a loaded machine).
+    """
     v = series.controller_values
-    return int(v.get("samples_received", 0)) > 0 and int(v.get("joint_states_received", 0)) > 0
+    heard = int(v.get("samples_received", 0)) > 0 and int(v.get("joint_states_received", 0)) > 0
+    return heard and bool(series.true)
 
 
 def _recording(rig: Rig) -> bool:

@@ -180,3 +180,15 @@ def test_a_recorder_that_fails_to_start_still_closes_its_bag(
     with pytest.raises(RuntimeError, match="recorder cannot start"):
         demo_module._supervise(args, [_rig([])], stop, "x")  # type: ignore[arg-type]
     assert (tmp_path / "demo_x" / "metadata.yaml").exists()
+
+
+def test_the_run_starts_only_once_the_observer_hears_the_rig() -> None:
+    # A controller that hears its sensor and rig is not enough: t = 0 of the run is the
+    # observer's latest sim time, which is 0 until it has heard the rig itself.
+    series = demo_module.Series()
+    series.controller_values = {"samples_received": "3", "joint_states_received": "5"}
+    assert not demo_module._connected(series)
+    series.true.append((6.1, 5.8, 2.7))
+    assert demo_module._connected(series) and series.now_s == 6.1
+    series.controller_values = {"samples_received": "3", "joint_states_received": "0"}
+    assert not demo_module._connected(series)
