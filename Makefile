@@ -18,8 +18,10 @@ $(STAMP): requirements.txt pyproject.toml leveling_bringup/leveling_bringup/amen
 	@# import as an empty namespace package before the editable finder is asked.
 	printf '%s\n' $(addprefix $(CURDIR)/,$(ROS_PACKAGES)) > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/t2fnn_leveling_src.pth"
 	$(PY) -m leveling_bringup.ament
-	@# numba compiles the plant's kernels once, into its disk cache: no node compiles.
+	@# numba compiles the plant's and the sensor's kernels once, into its disk cache: no node
+	@# compiles.
 	$(PY) -c "from cable_rig_sim.batch import compile_kernels; compile_kernels()"
+	$(PY) -c "from angle_sensor_sim.model import compile_kernels; compile_kernels()"
 	@# colcon must not take the wheels' share/<pkg>/package.xml for packages to build.
 	touch $(VENV)/COLCON_IGNORE $(STAMP)
 

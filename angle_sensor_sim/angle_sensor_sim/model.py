@@ -18,10 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from angle_sensor_sim import kernels
 from leveling_common.validation import all_finite, non_negative_finite, positive_finite
 
-# Samples closer than this to the output grid count as on it (float time stamps).
-_TIME_TOL_S = 1e-6
 # Smallest quantisation step (0 turns quantisation off) and largest bias, deg.
 MIN_RESOLUTION_DEG = 1e-6
 MAX_BIAS_DEG = 90.0
@@ -114,7 +113,8 @@ class InclinometerBatch:
     """N sensor pairs, each with its own parameters and random streams, stepped as arrays.
 
     Row i's noise, dropouts and drift depend only on seeds[i]: noise and dropout are drawn
-    every sample (so the stream does not depend on dropouts), in blocks per row.
+    every sample (so the stream does not depend on dropouts), in blocks per row. The signal
+    chain runs in compiled row loops (`kernels`), the same code at any N.
     """
 
     _BLOCK = 256  # random draws are made in blocks, consumed one sample at a time
@@ -135,16 +135,19 @@ class InclinometerBatch:
         axes = [sensor_axes(p, e) for p, e in zip(params, self.errors, strict=True)]
         self._axes = np.array(axes)  # (N, 2, 3): rows read theta_x, theta_y
         col = np.array
-        self._inv_g = 1.0 / col([p.gravity_m_s2 for p in params])[:, None]
+        self._inv_g = 1.0 / col([p.gravity_m_s2 for p in params])
         self._tau_s = col([1.0 / (2.0 * math.pi * p.lowpass_hz) for p in params])
         self._period_s = col([1.0 / p.rate_hz for p in params])
-        self._noise_std = col([p.noise_std_deg for p in params])[:, None]
+        self._noise_std = col([p.noise_std_deg for p in params])
         self._bias = col([p.bias_deg for p in params], dtype=float)
-        self._range = col([p.range_deg for p in params])[:, None]
-        self._resolution = col([p.resolution_deg for p in params])[:, None]
-        self._quantised = bool(np.any(self._resolution > 0.0))
+        self._range = col([p.range_deg for p in params])
+        self._resolution = col([p.resolution_deg for p in params])
         self._dropout = col([p.dropout_probability for p in params])
         self._drift = col([e.drift_deg_per_sqrt_s for e in self.errors])
+        self._ok = np.zeros(len(params), dtype=bool)
+        self._due = np.zeros(len(params), dtype=bool)
+        self._none = np.full((len(params), 2), math.nan)
+        self._none.flags.writeable = False  # returned between samples: nobody may fill it
         self.reset()
 
     @property
@@ -170,11 +173,7 @@ class InclinometerBatch:
             self._last_sample_s = np.zeros(n)
             self.rejected_inputs = np.zeros(n, dtype=np.int64)
             self.dropouts = np.zeros(n, dtype=np.int64)
-            self._all = np.ones(n, dtype=bool)
             self._next_due_s = -math.inf
-            self._none = np.full((n, 2), math.nan)
-            self._none.flags.writeable = False
-            self._latest_s = -math.inf
             return
         for i in np.flatnonzero(rows) if rows.dtype == bool else rows:
             self._rng[i] = np.random.default_rng(self.seeds[i])
@@ -185,14 +184,14 @@ class InclinometerBatch:
         self._next_index[rows] = 0
         self._next_due_s = -math.inf
         self.drift_deg[rows] = 0.0
-        self._latest_s = float(np.max(self._last_t_s))
         self.rejected_inputs[rows] = 0
         self.dropouts[rows] = 0
 
     def raw_angles_deg(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
         """Instantaneous [theta_x, theta_y] (N, 2) from specific forces (N, 3)."""
-        sines = np.einsum("nki,ni->nk", self._axes, specific_force_m_s2) * self._inv_g
-        theta_deg: np.ndarray = np.degrees(np.arcsin(np.minimum(np.maximum(sines, -1.0), 1.0)))
+        f = self._forces(specific_force_m_s2)
+        theta_deg = np.empty((self.n, 2))
+        kernels.raw_angles(self._axes, f, self._inv_g, theta_deg)
         return theta_deg
 
     def update(self, t_s: float, specific_force_m_s2: np.ndarray) -> np.ndarray:
@@ -202,80 +201,67 @@ class InclinometerBatch:
         gets NaN between samples, on a dropout, and for a non-finite input (which is also
         not fed to its filter). A time stamp going backwards restarts that row.
         """
-        f = np.asarray(specific_force_m_s2, dtype=float)
-        out = self._none  # read-only NaN rows; a fresh array once a sample is due
-        if math.isfinite(t_s) and np.isfinite(f).all():
-            ok = self._all
-        else:
-            ok = np.all(np.isfinite(f), axis=1) & math.isfinite(t_s)
+        f = self._forces(specific_force_m_s2)
+        t_s, ok = float(t_s), self._ok
+        n_ok, n_back = kernels.accept(t_s, f, self._last_t_s, ok)
+        if n_ok < self.n:
             self.rejected_inputs += ~ok
-            if not ok.any():
-                return out
-        if t_s < self._latest_s:  # some row's time went backwards: restart those rows
-            back = ok & (t_s < self._last_t_s)
-            self.reset(np.flatnonzero(back))
-        self._latest_s = t_s
-        raw = self.raw_angles_deg(f if ok.all() else np.where(ok[:, None], f, 0.0))
-        # Exact discretisation of the first-order low-pass over the actual interval; a row's
-        # first input starts its filter settled, with no start-up transient.
-        first = ok & ~self._started
-        if first.any() or not ok.all():
-            k = 1.0 - np.exp(-(t_s - np.where(first, t_s, self._last_t_s)) / self._tau_s)
-            k = np.where(ok, k, 0.0)[:, None]
-            filtered = self.filtered_deg + k * (raw - self.filtered_deg)
-            self.filtered_deg = np.where(first[:, None], raw, filtered)
-            self._t0_s = np.where(first, t_s, self._t0_s)
-            self._next_due_s = -math.inf
-            self._last_sample_s = np.where(first, t_s, self._last_sample_s)
-            self._started |= first
-            self._last_t_s = np.where(ok, t_s, self._last_t_s)
-        else:  # every row running: the common case, fewer operations
-            k = 1.0 - np.exp(-(t_s - self._last_t_s) / self._tau_s)
-            self.filtered_deg = self.filtered_deg + k[:, None] * (raw - self.filtered_deg)
-            self._last_t_s.fill(t_s)
+            if n_ok == 0:
+                return self._none
+        if n_back:  # some row's time went backwards: restart those rows
+            self.reset(np.flatnonzero(ok & (t_s < self._last_t_s)))
+        if kernels.filter_rows(
+            t_s, f, ok, self._axes, self._inv_g, self._tau_s, self.filtered_deg,
+            self._last_t_s, self._started, self._t0_s, self._last_sample_s,
+        ) or n_ok < self.n:  # fmt: skip
+            self._next_due_s = -math.inf  # a new grid, or a row left behind: check them all
         if t_s < self._next_due_s:  # no row's grid point has come yet
-            return out
-        grid_s = self._t0_s + self._next_index * self._period_s - _TIME_TOL_S
-        due = ok & (t_s >= grid_s)
-        if not due.any():
-            self._next_due_s = float(np.min(grid_s))
-            return out
-        # Skip grid points that passed without an input (input slower than the output rate).
-        index = ((t_s - self._t0_s + _TIME_TOL_S) / self._period_s).astype(np.int64) + 1
-        self._next_index = np.where(due, index, self._next_index)
-        self._next_due_s = (
-            float(np.min(self._t0_s + self._next_index * self._period_s)) - _TIME_TOL_S
+            return self._none
+        n_due, self._next_due_s = kernels.due_rows(
+            t_s, ok, self._t0_s, self._period_s, self._next_index, self._due
         )
-        return self._sample(t_s, due, np.full((self.n, 2), math.nan))
+        if n_due == 0:
+            return self._none
+        return self._sample(t_s)
 
-    def _sample(self, t_s: float, due: np.ndarray, out: np.ndarray) -> np.ndarray:
-        rows = np.flatnonzero(due)
-        for i in rows[self._draw[rows] == self._BLOCK]:
-            self._noise[i] = self._rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
-            self._uniform[i] = self._rng[i].random(self._BLOCK)
-            if self._drift[i] > 0.0:
-                self._walk[i] = self._drift_rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
-            self._draw[i] = 0
-        draw = self._draw[rows]
-        self._draw[rows] = draw + 1
-        noise = self._noise[rows, draw]
-        drop = self._uniform[rows, draw] < self._dropout[rows]
-        drifting = self._drift[rows] > 0.0
-        if drifting.any():  # random walk: variance drift^2 * (t - t0)
-            dt = np.maximum(t_s - self._last_sample_s[rows], 0.0)
-            step = (self._drift[rows] * np.sqrt(dt))[:, None] * self._walk[rows, draw]
-            self.drift_deg[rows] += np.where(drifting[:, None], step, 0.0)
-        self._last_sample_s[rows] = t_s
-        r = self._range[rows]
-        value = self.filtered_deg[rows] + self._bias[rows] + self.drift_deg[rows]
-        value = np.minimum(np.maximum(value + noise * self._noise_std[rows], -r), r)
-        if self._quantised:  # saturated first, so v / resolution stays small
-            step_deg = self._resolution[rows]
-            quant = np.round(value / np.where(step_deg > 0.0, step_deg, 1.0)) * step_deg
-            value = np.where(step_deg > 0.0, np.minimum(np.maximum(quant, -r), r), value)
-        self.dropouts[rows] += drop
-        out[rows] = np.where(drop[:, None], math.nan, value)
+    def _forces(self, specific_force_m_s2: np.ndarray) -> np.ndarray:
+        """(N, 3) float64 in C order, as the kernels index it (they check no bounds)."""
+        f = np.ascontiguousarray(specific_force_m_s2, dtype=float)
+        if f.shape != (self.n, 3):
+            raise ValueError(f"need specific forces of shape ({self.n}, 3), got {f.shape}")
+        return f
+
+    def _sample(self, t_s: float) -> np.ndarray:
+        out = np.full((self.n, 2), math.nan)
+        while kernels.sample_rows(
+            t_s, self._due, self.filtered_deg, self._bias, self._noise_std, self._range,
+            self._resolution, self._dropout, self._drift, self._noise, self._uniform,
+            self._walk, self._draw, self.drift_deg, self._last_sample_s, self.dropouts, out,
+        ) < 0:  # fmt: skip
+            for i in np.flatnonzero(self._due & (self._draw == self._BLOCK)):
+                self._noise[i] = self._rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
+                self._uniform[i] = self._rng[i].random(self._BLOCK)
+                if self._drift[i] > 0.0:
+                    self._walk[i] = self._drift_rng[i].normal(0.0, 1.0, (self._BLOCK, 2))
+                self._draw[i] = 0
         return out
+
+
+def compile_kernels() -> None:
+    """Compile the signal chain's kernels, or load them from numba's disk cache: a batch
+    fed until it samples, through a dropout, a rejected input and a restart. `make venv`
+    runs it, and the sensor node before rclpy starts (NodeSpec.prepare), so that loading
+    them does not delay a stop."""
+    batch = InclinometerBatch(
+        [InclinometerParams(dropout_probability=0.5), InclinometerParams(resolution_deg=0.0)],
+        [0, 1],
+        [SensorErrors(), SensorErrors(drift_deg_per_sqrt_s=0.01)],
+    )
+    g = np.array([[0.0, 0.0, 9.81], [0.1, 0.0, 9.8]])
+    for t_s in (0.0, 0.05, 0.1, 0.02):
+        batch.update(t_s, g)
+    batch.update(0.2, np.array([[math.nan, 0.0, 9.81], [0.0, 0.0, 9.81]]))
+    batch.raw_angles_deg(g)
 
 
 class Inclinometer:

@@ -28,6 +28,7 @@ from angle_sensor_sim.model import (
     Inclinometer,
     InclinometerParams,
     SensorErrors,
+    compile_kernels,
 )
 from leveling_common import interface as wire
 from leveling_common import params as ros
@@ -189,6 +190,10 @@ class AngleSensorSimNode(Node):
 
 # Started by ``angle-sensor-sim`` (angle_sensor_sim.main): a bad parameter is one line, exit 2.
 # The events executor: a fraction of the CPU of rclpy's wait-set rebuild on every message.
+# The model's compiled kernels load before rclpy starts, so that a stop signal need not wait.
 NODE_SPEC = NodeSpec(
-    AngleSensorSimNode, (TypeError, ValueError, ParameterException), events_executor
+    AngleSensorSimNode,
+    (TypeError, ValueError, ParameterException),
+    events_executor,
+    prepare=compile_kernels,
 )
