@@ -13,7 +13,7 @@ build and was off by up to 0.02 deg along the slack-leg kinks.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -199,12 +199,6 @@ class RigBatch:
         return force
 
     # ----------------------------------------------------------------- outputs
-    def _cached(self, key: str, make: Callable[[], np.ndarray]) -> np.ndarray:
-        """An output of the current state, computed once per step."""
-        if key not in self._cache:
-            self._cache[key] = make()
-        return self._cache[key]
-
     @property
     def rotation_matrix(self) -> np.ndarray:
         """Body -> world rotations (N, 3, 3)."""
@@ -216,11 +210,11 @@ class RigBatch:
         if "rot" not in self._cache:
             n = self.n
             out = {"rot": np.empty((n, 3, 3)), "omega": np.empty((n, 3)), "qdd": np.empty((n, 4))}
-            out["sf"] = np.empty((n, 3))
+            out["sf"], out["tilt"] = np.empty((n, 3)), np.empty((n, 2))
             _body_outputs(
                 self.x, self.w, self.force_n, self._accel, self._accel_f, len(self._windy) > 0,
-                self._gravity, self._mount_from_cog, out["rot"], out["omega"], out["qdd"],
-                out["sf"],
+                self._gravity, self._mount_from_cog, self._diagonals, out["rot"], out["omega"],
+                out["qdd"], out["sf"], out["tilt"],
             )  # fmt: skip
             self._cache.update(out)
         return self._cache
@@ -228,16 +222,17 @@ class RigBatch:
     @property
     def true_tilt_rad(self) -> np.ndarray:
         """Ground truth [theta_x, theta_y] (N, 2) in rad: asin of each diagonal's rise."""
-        return self._cached("tilt", lambda: self.tilt_of(self.rotation_matrix[:, 2]))
+        return self._outputs()["tilt"]
 
     @property
     def rest_tilt_rad(self) -> np.ndarray:
         """Tilt (N, 2) the bodies settle to at the current slider positions."""
-        return self.tilt_of(rotation_matrices(self.w[:, 0], self.w[:, 1])[:, 2])
+        return self._tilt_of(rotation_matrices(self.w[:, 0], self.w[:, 1])[:, 2])
 
-    def tilt_of(self, up: np.ndarray) -> np.ndarray:
+    def _tilt_of(self, up: np.ndarray) -> np.ndarray:
         """[theta_x, theta_y] (N, 2) of world-up vectors (N, 3) in the body frames."""
-        tilt: np.ndarray = np.arcsin(np.einsum("nki,ni->nk", self._diagonals, up))
+        tilt = np.empty((self.n, 2))
+        _tilts(self._diagonals, np.ascontiguousarray(up, dtype=float), tilt)
         return tilt
 
     @property
@@ -394,13 +389,15 @@ def _body_outputs(
     windy: bool,
     gravity: np.ndarray,
     mount: np.ndarray,
+    diagonals: np.ndarray,
     rot: np.ndarray,
     omega: np.ndarray,
     qdd: np.ndarray,
     sf: np.ndarray,
+    tilt: np.ndarray,
 ) -> None:
-    """Per row: the rotation R (3, 3), the body rates J_r(phi) phi' (3,), q'' (4,) and the
-    specific force at the mount (3,), body frame.
+    """Per row: the rotation R (3, 3), the body rates J_r(phi) phi' (3,), q'' (4,), the
+    specific force at the mount (3,), body frame, and the true tilt (2,) (`tilt_one`).
 
     f = R^T (s'' + alpha x c + omega x (omega x c) + g z) with c = R m (G -> mount) and
     alpha = (r_x'', r_y'', 0), taken into the body frame: R^T (alpha x R m) =
@@ -438,6 +435,24 @@ def _body_outputs(
         sf[n, 0] = lin0 + (ang1 * m[2] - ang2 * m[1]) + (om[0] * wm - m[0] * ww)
         sf[n, 1] = lin1 + (ang2 * m[0] - ang0 * m[2]) + (om[1] * wm - m[1] * ww)
         sf[n, 2] = lin2 + (ang0 * m[1] - ang1 * m[0]) + (om[2] * wm - m[2] * ww)
+        tilt_one(diagonals[n], r[2], tilt[n])
+
+
+@njit(cache=True, error_model="numpy")
+def tilt_one(diagonals: np.ndarray, up: np.ndarray, tilt: np.ndarray) -> None:
+    """[theta_x, theta_y] (2,) in rad of the world-up vector ``up`` (3,) in the body frame:
+    asin of each diagonal's rise (diagonals (2, 3): the ones theta_x and theta_y tilt)."""
+    for k in range(2):
+        tilt[k] = math.asin(
+            diagonals[k, 0] * up[0] + diagonals[k, 1] * up[1] + diagonals[k, 2] * up[2]
+        )
+
+
+@njit(cache=True, error_model="numpy")
+def _tilts(diagonals: np.ndarray, up: np.ndarray, tilt: np.ndarray) -> None:
+    """`tilt_one` of every row."""
+    for n in range(up.shape[0]):
+        tilt_one(diagonals[n], up[n], tilt[n])
 
 
 # The substep as compiled kernels, one row at a time (numba, cached on disk like the statics'):

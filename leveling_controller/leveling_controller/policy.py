@@ -316,6 +316,10 @@ class PolicyBatch:
         self._reason_set = np.zeros(n, dtype=bool)
         self._limit = DecisionLimit(n, period_s)
         self._all = np.ones(n, dtype=bool)
+        # What a step that decides nothing returns, made once (read-only: shared by steps).
+        self._nan2 = np.full((n, 2), math.nan)
+        self._none = np.zeros(n, dtype=bool)
+        self._nan2.flags.writeable = self._none.flags.writeable = False
         self.spike_deg = np.full((n, 2), math.nan)  # the sample that tripped a spike FAULT
 
     @property
@@ -384,10 +388,9 @@ class PolicyBatch:
         On entering HOLD, FAULT or DISABLED a row stops its units where they are (target =
         current position), as soon as its positions are known (``pos_ok``).
         """
-        n = self.n
-        nan2 = np.full((n, 2), math.nan)
+        n, nan2 = self.n, self._nan2
         stepped = self._all if rows is None else rows
-        self._reason_set = np.zeros(n, dtype=bool)
+        self._reason_set = self._none  # _set makes a new array: a decision keeps its own
         live = stepped & (self.state < _FAULT)  # HOLD, LEVELING or LEVEL
         age_s = t_s - self.last_sample_s  # NaN: no sample yet (no comparison holds)
         timely = live & (age_s <= self._sample_timeout_s)
@@ -403,11 +406,14 @@ class PolicyBatch:
                 (placed & ~rest, Reason.FILLING),
             ):
                 self._hold(held, why)
-        fresh = rest & self._new_sample & self._limit.due(t_s)
+        fresh = rest & self._new_sample
         self._new_sample &= ~stepped  # used now or never: a later sample brings a newer mean
+        if fresh.any():
+            fresh &= self._limit.due(t_s)
         if not fresh.any():  # nothing to decide: at most a pending stop
-            none = np.zeros(n, dtype=bool)
-            return self._finish(stepped, unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, none)
+            return self._finish(
+                stepped, unit_pos_m, pos_ok, nan2, nan2, nan2, nan2, nan2, self._none
+            )
         self._limit.decided(t_s, fresh)
         target = np.full((n, 2), math.nan)
         theta = np.where(fresh[:, None], self.filtered_deg(), math.nan)
@@ -498,7 +504,7 @@ class PolicyBatch:
             self._stop_pending &= ~rows
         self.state[rows] = state
         self.reason[rows] = why
-        self._reason_set |= rows
+        self._reason_set = self._reason_set | rows
 
     def _clip(self, target_m: np.ndarray) -> np.ndarray:
         stroke = self._unit_stroke_m[:, None]

@@ -142,3 +142,19 @@ def test_a_step_without_a_new_sample_decides_nothing_and_time_back_lifts_the_lim
     for ms in (20, 70, 120):  # the filter starts again at 20 ms, warm at 120 ms
         p.add_sample(ms * 1e-3, (2.0, -1.0))
     assert p.step(0.12, (0.0, 0.0)).u_mm is not None
+
+
+def test_a_decision_keeps_its_own_arrays_when_later_steps_change_state() -> None:
+    # A step that decides nothing shares read-only arrays; a later trip or step must not
+    # change what an earlier decision says.
+    batch = PolicyBatch([paper_model()], [PolicyConfig(fault_limit_deg=3.0, spike_limit_deg=4.0)] * 2, period_s=0.02)
+    pos, ok = np.zeros((2, 2)), np.ones(2, dtype=bool)
+    first = batch.step(0.0, pos, ok)  # no samples yet: both rows WAITING, reasons set
+    kept = first.reason_set.copy(), first.state.copy(), first.u_mm.copy()
+    quiet = batch.step(0.01, pos, ok, np.zeros(2, dtype=bool))  # no row stepped: none set
+    batch.add_samples(0.02, np.array([[5.0, 0.0], [0.5, 0.0]]), np.ones(2, dtype=bool))
+    later = batch.step(0.02, pos, ok)
+    assert STATES[later.state[0]].name == "FAULT"  # tripped in add_samples
+    for now, before in zip((first.reason_set, first.state, first.u_mm), kept, strict=True):
+        np.testing.assert_array_equal(now, before)
+    assert not quiet.reason_set.any() and not quiet.reason_set.flags.writeable
