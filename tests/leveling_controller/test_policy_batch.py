@@ -147,7 +147,9 @@ def test_a_step_without_a_new_sample_decides_nothing_and_time_back_lifts_the_lim
 def test_a_decision_keeps_its_own_arrays_when_later_steps_change_state() -> None:
     # A step that decides nothing shares read-only arrays; a later trip or step must not
     # change what an earlier decision says.
-    batch = PolicyBatch([paper_model()], [PolicyConfig(fault_limit_deg=3.0, spike_limit_deg=4.0)] * 2, period_s=0.02)
+    batch = PolicyBatch(
+        [paper_model()], [PolicyConfig(fault_limit_deg=3.0, spike_limit_deg=4.0)] * 2, period_s=0.02
+    )
     pos, ok = np.zeros((2, 2)), np.ones(2, dtype=bool)
     first = batch.step(0.0, pos, ok)  # no samples yet: both rows WAITING, reasons set
     kept = first.reason_set.copy(), first.state.copy(), first.u_mm.copy()
