@@ -5,8 +5,8 @@ Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python -m tests.benchmarks.bench_batch``
 10 ms steps, sensor 20 Hz, controller 50 Hz), each with its own payload (mass 20-80 kg,
 CoG 0.1-0.5 m deep, start within +-5.5 deg), seed, noise and network (T2FNN and T1FNN
 alternating). Rig construction (CoG solve, statics, body model) is inside every timing.
-Targets (issue 13): >= 200 episodes/s batched at N = 1000 on one core, >= 50x real time for
-a single episode. The MuJoCo engine (issue 18), the same episodes in the same run: >= 50x real
+Targets (issue 20; issue 13's were 200 episodes/s and 50x): >= 1,000 episodes/s batched at
+N = 1000 on one core, >= 150x real time for a single episode. The MuJoCo engine (issue 18), the same episodes in the same run: >= 50x real
 time for one episode, >= 5 episodes/s per core over many payloads.
 """
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import statistics
 import time
 
 import numpy as np
@@ -23,6 +24,7 @@ from cable_rig_sim.physics import RigParams
 from leveling_evaluation.episodes import EpisodeSpec, _reference_simulate, simulate
 
 EPISODE_S = 20.0
+ROUNDS = 3
 
 
 def specs(n: int, seed: int = 5) -> list[EpisodeSpec]:
@@ -84,29 +86,34 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; wall (CPU) figures")
     simulate(specs(2))  # warm: model loads, code paths
     many = specs(1000)
-    n_ref = 6
-    ref_wall = timed(lambda: _reference_simulate(many[:n_ref]))
-    ref_rate = n_ref / ref_wall
-    ref_cpu = n_ref / CPU_S[-1]
+    n_ref, singles = 6, many[:6]
+    # Alternating rounds, medians: one slow spell of a shared machine moves one round only.
+    rounds: dict[str, list[tuple[float, float]]] = {"ref": [], "single": []}
+    for _ in range(ROUNDS):
+        wall = timed(lambda: _reference_simulate(singles))
+        rounds["ref"].append((n_ref / wall, n_ref / CPU_S[-1]))
+        wall = timed(lambda: [simulate([s]) for s in singles])
+        rounds["single"].append((n_ref / wall, n_ref / CPU_S[-1]))
+    (ref_rate, ref_cpu), (single_rate, single_cpu) = (
+        tuple(statistics.median(col) for col in zip(*rounds[k], strict=True))
+        for k in ("ref", "single")
+    )
     print(
         f"per-episode lockstep path (reference): {ref_rate:7.2f} ({ref_cpu:.2f}) episodes/s, "
-        f"{EPISODE_S * ref_rate:5.1f}x ({EPISODE_S * ref_cpu:.1f}x) real time, {n_ref} episodes"
+        f"{EPISODE_S * ref_rate:5.1f}x ({EPISODE_S * ref_cpu:.1f}x) real time, {n_ref} episodes, "
+        f"medians of {ROUNDS} rounds"
     )
-    singles = many[:n_ref]
-    single_wall = timed(lambda: [simulate([s]) for s in singles])
-    single_rate = n_ref / single_wall
-    single_cpu = n_ref / CPU_S[-1]
     print(
         f"batched engine, one episode per call:  {single_rate:7.2f} ({single_cpu:.2f}) "
         f"episodes/s, {EPISODE_S * single_rate:5.1f}x ({EPISODE_S * single_cpu:.1f}x) real time "
-        f"(target 50x); ratio {single_rate / ref_rate:5.2f} x reference"
+        f"(target 150x); ratio {single_rate / ref_rate:5.2f} x reference"
     )
     wall = timed(lambda: simulate(many))
     rate = len(many) / wall
     rate_cpu = len(many) / CPU_S[-1]
     print(
         f"batched engine, N = {len(many)} distinct payloads: {rate:7.1f} ({rate_cpu:.1f}) "
-        f"episodes/s, {wall:5.2f} s wall (target 200/s); ratio {rate / ref_rate:6.1f} x reference"
+        f"episodes/s, {wall:5.2f} s wall (target 1,000/s); ratio {rate / ref_rate:6.1f} x reference"
     )
     mujoco_figures(single_rate, rate, many)
     true_err, accel_err = physics_step_error()
