@@ -243,17 +243,3 @@ def check_bag(
         BagCheck("/leveling/output", counts.get("/leveling/output", 0), int(controller["outputs"]))
     )
     return checks
-
-
-def callbacks(
-    rig: dict[str, int | float], sensor: dict[str, int | float], controller: dict[str, int | float]
-) -> int:
-    """Callbacks run in the three nodes: rig steps, sensor IMU samples, controller inputs
-    and ticks (the diagnostics and parameter callbacks not counted)."""
-    return int(
-        rig["steps"]
-        + sensor["received"]
-        + controller["samples"]
-        + controller["joint_states"]
-        + controller["ticks"]
-    )
