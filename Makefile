@@ -54,9 +54,10 @@ soak: venv
 # five trained models each (sessions) and docs/results.md, on the native engine and again on
 # MuJoCo (the protocol, the sweep, four study conditions and the nominal pairs on both engines
 # with static sensing: engine-gap). The studies resume from out/
-# (docs/study.md); a change of the simulating code or the model reruns them whole. About 5
-# minutes native with the sessions, and 37 on MuJoCo (25 of them the MuJoCo study, 9 the
-# engine gap), on 2 cores: 42 in all (71 before the native plant's compiled kernels).
+# (docs/study.md); a change of the simulating code or the model reruns them whole. About 4
+# minutes native with the sessions, and 42 on MuJoCo (29 of them the MuJoCo study, 11 the
+# engine gap), on 2 cores: 46 in all on 2026-12-21 (42 on a quieter day; 71 before the
+# native plant's compiled kernels).
 MUJOCO_STUDY := leveling_evaluation/leveling_evaluation/experiment/study_mujoco.yaml
 results: venv
 	OPENBLAS_NUM_THREADS=1 $(VENV)/bin/leveling-experiment paper --out out/paper
