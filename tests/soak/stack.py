@@ -243,3 +243,16 @@ def check_bag(
         BagCheck("/leveling/output", counts.get("/leveling/output", 0), int(controller["outputs"]))
     )
     return checks
+
+
+def callbacks(
+    rig: dict[str, int | float], sensor: dict[str, int | float], controller: dict[str, int | float]
+) -> int:
+    """Callbacks run in the three nodes: rig steps, sensor IMU samples, and the controller's
+    joint states and control steps (the diagnostics and parameter callbacks not counted).
+
+    An active controller steps in every sample's callback and on its timer, so its ``ticks``
+    count the sample callbacks and the timer's together; the samples it heard while not
+    active (at start-up) are left out rather than counted twice.
+    """
+    return int(rig["steps"] + sensor["received"] + controller["joint_states"] + controller["ticks"])
