@@ -63,14 +63,14 @@ def filter_rows(
     for n in range(f.shape[0]):
         if not ok[n]:
             continue
-        for k in range(2):
-            raw = raw_angle_deg(axes[n, k], f[n], inv_g[n])
-            if started[n]:
-                gain = 1.0 - math.exp(-(t_s - last_t_s[n]) / tau_s[n])
+        if started[n]:
+            gain = 1.0 - math.exp(-(t_s - last_t_s[n]) / tau_s[n])  # both axes' filters
+            for k in range(2):
+                raw = raw_angle_deg(axes[n, k], f[n], inv_g[n])
                 filtered[n, k] = filtered[n, k] + gain * (raw - filtered[n, k])
-            else:
-                filtered[n, k] = raw
-        if not started[n]:
+        else:
+            for k in range(2):
+                filtered[n, k] = raw_angle_deg(axes[n, k], f[n], inv_g[n])
             started[n] = any_started = True
             t0_s[n] = last_sample_s[n] = t_s
         last_t_s[n] = t_s
